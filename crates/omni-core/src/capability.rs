@@ -1,0 +1,104 @@
+//! What a layout can do in each direction: effective motors (the paper's Fig. 4), the
+//! share of the motion its rollers provide (Fig. 9), and the velocity envelope.
+//!
+//! Directions are headings of a pure translation in the body frame: rad from the x axis
+//! (forward), counter-clockwise (`pi/2` is to the left).
+
+use nalgebra::{RealField, Vector2, Vector3};
+
+use crate::error::{Error, finite, positive};
+use crate::layout::Layout;
+
+impl<T: RealField + Copy, const N: usize> Layout<T, N> {
+    /// The paper's "effective motors" along `heading`: the largest traction force along the
+    /// heading, with zero sideways force and zero torque, that the wheels can give when every
+    /// `|f_i| <= 1`, in units of one motor's force. For the symmetric robot it is
+    /// `4 cos(phi)` forward and `4 sin(phi)` sideways.
+    ///
+    /// The reachable generalised forces `D^T f`, `|f_i| <= 1`, form a zonotope `Z` with the
+    /// rows of `D` as generators; the answer is where the ray `F (u, 0)` leaves `Z`, i.e. the
+    /// minimum over the facet normals `n` of `h_Z(n) / (n . (u, 0))` with the support
+    /// function `h_Z(n) = sum_i |n . g_i|`. A 3-D zonotope's facet normals are cross products
+    /// of generator pairs, so the minimum runs over all pairs: exact, `O(N^3)`, no iteration.
+    pub fn effective_motors(&self, heading: T) -> Result<T, Error> {
+        self.effective_motors_with(heading, &[true; N])
+    }
+
+    /// [`Self::effective_motors`] when only the wheels with `healthy[i] == true` give force
+    /// (the paper's Section 11: driving without a motor). When the healthy wheels no longer
+    /// span every planar motion the same formula, with the in-plane normals
+    /// `(g_i x g_j) x g_k` added, still gives the exact answer, and 0 where the heading
+    /// cannot be driven at all.
+    pub fn effective_motors_with(&self, heading: T, healthy: &[bool; N]) -> Result<T, Error> {
+        let heading = finite(heading, "heading")?;
+        let d = self.velocity_coupling();
+        let r = self.radius();
+        let g = |k: usize| {
+            let row = d.row(k);
+            Vector3::new(row[0], row[1], row[2] / r)
+        };
+        let live = |k: usize| healthy.get(k).copied().unwrap_or(false);
+        let w = Vector3::new(heading.cos(), heading.sin(), T::zero());
+        let eps: T = nalgebra::convert(1e-9);
+        // Every normal n gives the valid bound h(n) / (n . w); the facet normals make it tight.
+        let bound = |n: Vector3<T>| {
+            let nw = n.dot(&w);
+            (n.norm() > eps && nw > eps * n.norm()).then(|| {
+                let support = (0..N).filter(|&k| live(k)).fold(T::zero(), |acc, k| acc + n.dot(&g(k)).abs());
+                support / nw
+            })
+        };
+        let mut best: Option<T> = None;
+        let mut keep = |b: Option<T>| {
+            if let Some(b) = b {
+                best = Some(best.map_or(b, |x: T| x.min(b)));
+            }
+        };
+        for i in (0..N).filter(|&k| live(k)) {
+            for j in ((i + 1)..N).filter(|&k| live(k)) {
+                let n = g(i).cross(&g(j));
+                keep(bound(n));
+                keep(bound(-n));
+                for k in (0..N).filter(|&k| live(k)) {
+                    let m = n.cross(&g(k));
+                    keep(bound(m));
+                    keep(bound(-m));
+                }
+            }
+        }
+        Ok(best.unwrap_or_else(T::zero).max(T::zero()))
+    }
+
+    /// The share (0..1) of the motion along `heading` that the free rollers provide,
+    /// the quantity of the paper's Fig. 9: `1 - rms_i(|s_i|) / |v|`, where `s_i` is
+    /// wheel `i`'s rim speed for a translation of speed `|v|` along `heading`.
+    ///
+    /// Each contact point moves at `|v|`; the wheel's rim supplies `|s_i|` of it and the
+    /// rollers the rest. This is the one definition that matches every value the paper
+    /// quotes: 1 - 1/sqrt(2) = 29 % in every direction at `phi = 45` degrees,
+    /// `1 - cos 30 = 13 %` forward and `1 - sin 30 = 50 %` sideways at 30 degrees, and
+    /// `1 - sin 9 = 84 %` sideways at 9 degrees (tests/paper.rs). For mecanum wheels the
+    /// rim speed can exceed the contact speed (rim and rollers then move against each
+    /// other); the share is clamped to 0 there.
+    pub fn roller_share(&self, heading: T) -> Result<T, Error> {
+        let s = self.translation_speeds(finite(heading, "heading")?);
+        let rms = (s.norm_squared() / nalgebra::convert::<f64, T>(N as f64)).sqrt();
+        Ok((T::one() - rms).max(T::zero()).min(T::one()))
+    }
+
+    /// The velocity envelope: the top speed (m/s) of a pure translation along `heading`
+    /// when no wheel may exceed `max_wheel_speed` m/s: `max_wheel_speed / max_i |s_i|` for
+    /// the unit translation. Finite for every valid layout (rank 3 means some wheel
+    /// always turns).
+    pub fn top_speed(&self, heading: T, max_wheel_speed: T) -> Result<T, Error> {
+        let limit = positive(max_wheel_speed, "max_wheel_speed")?;
+        let s = self.translation_speeds(finite(heading, "heading")?);
+        Ok(limit / s.amax())
+    }
+
+    /// Wheel speeds of a unit translation along `heading`.
+    fn translation_speeds(&self, heading: T) -> nalgebra::SVector<T, N> {
+        let u = Vector2::new(heading.cos(), heading.sin());
+        self.velocity_coupling().fixed_columns::<2>(0) * u
+    }
+}

@@ -1,0 +1,97 @@
+//! Rigid-body dynamics of the robot: the force coupling matrix `C` and its pseudoinverse.
+
+use nalgebra::{Matrix3, RealField, SMatrix, SVector};
+
+use crate::error::{Error, positive};
+use crate::layout::Layout;
+use crate::motion::Acceleration;
+
+/// A robot: a wheel layout with a mass and a moment of inertia about its centre.
+///
+/// By virtual work the wheel forces `f` (N, along each drive direction) give the
+/// generalised force `D^T f = (Fx, Fy, tau)`, so the accelerations are `a = C f` with the
+/// **force coupling matrix** `C = M^-1 D^T`, `M = diag(m, m, I)`. The least-norm (least
+/// energy) forces for an acceleration are `f = C+ a = (D+)^T M a`: the same 3x3 inverse
+/// serves kinematics and dynamics. The centre of mass is taken at the layout's origin.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Robot<T: RealField + Copy, const N: usize> {
+    layout: Layout<T, N>,
+    mass: T,
+    inertia: T,
+    c: SMatrix<T, 3, N>,
+    c_pinv: SMatrix<T, N, 3>,
+}
+
+impl<T: RealField + Copy, const N: usize> Robot<T, N> {
+    /// A robot of `mass` kg with moment of inertia `I = alpha m R^2`, `R` the layout's
+    /// radius. `alpha = 1/2` is a homogeneous disc, `1` a ring at the wheels. Any
+    /// `alpha > 0` is accepted: mass outside the wheel circle (bumpers, a kicker) gives
+    /// `alpha > 1`, as the paper itself remarks.
+    pub fn with_alpha(layout: Layout<T, N>, mass: T, alpha: T) -> Result<Self, Error> {
+        let alpha = positive(alpha, "alpha")?;
+        let mass = positive(mass, "mass")?;
+        let r = layout.radius();
+        Self::with_inertia(layout, mass, alpha * mass * r * r)
+    }
+
+    /// A robot of `mass` kg with moment of inertia `inertia` kg m^2 about its centre.
+    pub fn with_inertia(layout: Layout<T, N>, mass: T, inertia: T) -> Result<Self, Error> {
+        let mass = positive(mass, "mass")?;
+        let inertia = positive(inertia, "inertia")?;
+        let m_inv = Matrix3::from_diagonal(&nalgebra::Vector3::new(mass.recip(), mass.recip(), inertia.recip()));
+        let m = Matrix3::from_diagonal(&nalgebra::Vector3::new(mass, mass, inertia));
+        let c = m_inv * layout.velocity_coupling().transpose();
+        let c_pinv = layout.velocity_coupling_pinv().transpose() * m;
+        Ok(Self { layout, mass, inertia, c, c_pinv })
+    }
+
+    /// The wheel layout.
+    pub fn layout(&self) -> &Layout<T, N> {
+        &self.layout
+    }
+
+    /// Mass, kg.
+    pub fn mass(&self) -> T {
+        self.mass
+    }
+
+    /// Moment of inertia about the centre, kg m^2.
+    pub fn inertia(&self) -> T {
+        self.inertia
+    }
+
+    /// `alpha = I / (m R^2)`.
+    pub fn alpha(&self) -> T {
+        let r = self.layout.radius();
+        self.inertia / (self.mass * r * r)
+    }
+
+    /// The force coupling matrix `C` (3 x N): accelerations `= C f`.
+    pub fn force_coupling(&self) -> &SMatrix<T, 3, N> {
+        &self.c
+    }
+
+    /// Its pseudoinverse `C+ = (D+)^T M` (N x 3): least-norm forces `= C+ a`.
+    pub fn force_coupling_pinv(&self) -> &SMatrix<T, N, 3> {
+        &self.c_pinv
+    }
+
+    /// The accelerations `a = C f` (m/s^2, m/s^2, rad/s^2) that wheel forces `f` (N)
+    /// give, without slip.
+    pub fn accelerations(&self, forces: &SVector<T, N>) -> Acceleration<T> {
+        Acceleration::from_vector(&(self.c * forces))
+    }
+
+    /// The least-norm wheel forces (N) for an acceleration: `f = C+ a`. They contain no
+    /// component in the kernel of `C`, so no energy is spent on wheels working against
+    /// each other; every other solution is `f + g` with `g` in the kernel, and longer.
+    pub fn forces(&self, acceleration: &Acceleration<T>) -> SVector<T, N> {
+        self.c_pinv * acceleration.to_vector()
+    }
+
+    /// Wheel-speed increments (m/s) when forces `f` (N) act for `dt` s without slip:
+    /// `dm = dt D C f` (the paper's `dt D C_alpha f`).
+    pub fn wheel_speed_increments(&self, forces: &SVector<T, N>, dt: T) -> SVector<T, N> {
+        self.layout.velocity_coupling() * (self.c * forces) * dt
+    }
+}

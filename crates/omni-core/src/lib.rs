@@ -1,0 +1,53 @@
+//! # omni-core
+//!
+//! Kinematics, dynamics, slip detection and correction for robots with omnidirectional
+//! (omni or mecanum) wheels, after R. Rojas and A. Gloye, "Omnidirectional control"
+//! (the FU-Fighters RoboCup robots).
+//!
+//! `no_std`, no allocation, no `unsafe`, no panics; generic over the scalar (`f32`, `f64`)
+//! and over the wheel count `N >= 3` (checked at compile time).
+//!
+//! ## Conventions
+//!
+//! | thing | convention |
+//! | --- | --- |
+//! | body frame | x forward, y left, z up (REP-103, WPILib); counter-clockwise is positive |
+//! | twist | [`Twist`] `(vx, vy, omega)`: m/s, m/s, rad/s |
+//! | wheel speed | rim speed `s_i` in m/s, positive when the wheel pushes the robot along its drive direction `d_i` |
+//! | wheel force | traction force `f_i` in N along `d_i` |
+//! | wheel order | as given; presets document theirs |
+//! | angles | radians |
+//!
+//! The paper's frame is ours turned by +90 degrees (its y is forward): paper
+//! `(vx_p, vy_p, R omega)` = our `(-vy, vx, R omega)`, a paper motor-axis angle `theta_p`
+//! is our `theta_p - pi/2`.
+//!
+//! ```
+//! use omni_core::{Layout, Twist};
+//! let robot = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.08).unwrap();
+//! let m = robot.wheel_speeds(&Twist::new(1.0, 0.0, 0.0)); // forward at 1 m/s
+//! let c = 30f64.to_radians().cos();
+//! assert!((m - nalgebra::Vector4::new(c, -c, -c, c)).norm() < 1e-12);
+//! assert!(robot.slip_residual(&m).norm() < 1e-12);
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+mod capability;
+pub mod dynamics;
+pub mod error;
+pub mod layout;
+pub mod motion;
+pub mod pinv;
+pub mod wheel;
+
+pub use dynamics::Robot;
+pub use error::Error;
+pub use layout::Layout;
+pub use motion::{Acceleration, Twist};
+pub use nalgebra;
+pub use wheel::Wheel;

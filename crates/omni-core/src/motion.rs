@@ -1,0 +1,56 @@
+//! Body-frame motion quantities with named fields, so that axes cannot be swapped.
+//!
+//! The body frame is x forward, y left, z up (ROS REP-103, WPILib); counter-clockwise
+//! rotation is positive. Wheel-space quantities (wheel speeds `s_i` in m/s, forces `f_i`
+//! in N) are plain `SVector<T, N>` in the order the wheels were listed.
+
+use nalgebra::{RealField, Vector3};
+
+/// A planar velocity in the body frame.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Twist<T> {
+    /// Forward speed, m/s.
+    pub vx: T,
+    /// Leftward speed, m/s.
+    pub vy: T,
+    /// Counter-clockwise angular speed, rad/s.
+    pub omega: T,
+}
+
+/// A planar acceleration in the body frame (of the body-frame velocity components).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Acceleration<T> {
+    /// Forward acceleration, m/s^2.
+    pub ax: T,
+    /// Leftward acceleration, m/s^2.
+    pub ay: T,
+    /// Counter-clockwise angular acceleration, rad/s^2.
+    pub omega_dot: T,
+}
+
+macro_rules! planar_vector {
+    ($ty:ident, $a:ident, $b:ident, $c:ident) => {
+        impl<T: RealField + Copy> $ty<T> {
+            /// Builds it from its three components (units as the fields say).
+            pub const fn new($a: T, $b: T, $c: T) -> Self {
+                Self { $a, $b, $c }
+            }
+            /// The components as a column vector, in field order.
+            pub fn to_vector(&self) -> Vector3<T> {
+                Vector3::new(self.$a, self.$b, self.$c)
+            }
+            /// The inverse of [`Self::to_vector`].
+            pub fn from_vector(v: &Vector3<T>) -> Self {
+                Self { $a: v.x, $b: v.y, $c: v.z }
+            }
+            /// True when every component is finite.
+            pub fn is_finite(&self) -> bool {
+                self.$a.is_finite() && self.$b.is_finite() && self.$c.is_finite()
+            }
+        }
+    };
+}
+planar_vector!(Twist, vx, vy, omega);
+planar_vector!(Acceleration, ax, ay, omega_dot);
