@@ -31,20 +31,23 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
     /// cannot be driven at all.
     pub fn effective_motors_with(&self, heading: T, healthy: &[bool; N]) -> Result<T, Error> {
         let heading = finite(heading, "heading")?;
-        let d = self.velocity_coupling();
-        let r = self.radius();
-        let g = |k: usize| {
-            let row = d.row(k);
-            Vector3::new(row[0], row[1], row[2] / r)
-        };
-        let live = |k: usize| healthy.get(k).copied().unwrap_or(false);
+        // Generators: the healthy rows of D, rotation column divided by R (m/s units).
+        let mut gens = [None; N];
+        for ((g, row), &ok) in gens.iter_mut().zip(self.velocity_coupling().row_iter()).zip(healthy) {
+            if ok {
+                let mut v = row.transpose();
+                v.z /= self.radius();
+                *g = Some(v);
+            }
+        }
+        let live = || gens.iter().flatten();
         let w = Vector3::new(heading.cos(), heading.sin(), T::zero());
         let eps: T = nalgebra::convert(1e-9);
         // Every normal n gives the valid bound h(n) / (n . w); the facet normals make it tight.
         let bound = |n: Vector3<T>| {
             let nw = n.dot(&w);
             (n.norm() > eps && nw > eps * n.norm()).then(|| {
-                let support = (0..N).filter(|&k| live(k)).fold(T::zero(), |acc, k| acc + n.dot(&g(k)).abs());
+                let support = live().fold(T::zero(), |acc, g| acc + n.dot(g).abs());
                 support / nw
             })
         };
@@ -54,13 +57,13 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
                 best = Some(best.map_or(b, |x: T| x.min(b)));
             }
         };
-        for i in (0..N).filter(|&k| live(k)) {
-            for j in ((i + 1)..N).filter(|&k| live(k)) {
-                let n = g(i).cross(&g(j));
+        for (i, gi) in live().enumerate() {
+            for gj in live().skip(i + 1) {
+                let n = gi.cross(gj);
                 keep(bound(n));
                 keep(bound(-n));
-                for k in (0..N).filter(|&k| live(k)) {
-                    let m = n.cross(&g(k));
+                for gk in live() {
+                    let m = n.cross(gk);
                     keep(bound(m));
                     keep(bound(-m));
                 }

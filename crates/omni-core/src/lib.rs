@@ -33,6 +33,11 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+// Firmware must not panic: no unwrap, no expect, no panic!, no indexing that could fail.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing, clippy::unreachable)
+)]
 
 #[cfg(feature = "std")]
 extern crate std;

@@ -1,0 +1,330 @@
+//! Property tests of every algebraic identity of omni-core, over random valid layouts of
+//! N = 3..8 wheels (omni and mecanum-like rollers mixed), in f32 and f64.
+//!
+//! The SVD pseudoinverse appears here only, as the oracle.
+
+use nalgebra::{RealField, SMatrix, SVector};
+use omni_core::{Acceleration, Layout, Robot, Twist, Wheel, pinv};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+/// Largest absolute entry of a matrix difference, relative to the larger entry (or 1).
+fn close<T: RealField + Copy, const R: usize, const C: usize>(
+    what: &str,
+    a: &SMatrix<T, R, C>,
+    b: &SMatrix<T, R, C>,
+    tol: f64,
+) -> Result<(), TestCaseError> {
+    let scale = a.amax().max(b.amax()).max(T::one());
+    let err = (a - b).amax() / scale;
+    let tol: T = nalgebra::convert(tol);
+    if err <= tol {
+        Ok(())
+    } else {
+        Err(TestCaseError::fail(format!("{what}: relative error {err} > {tol}\n{a}\n{b}")))
+    }
+}
+
+/// Random wheel: contact point 5..50 cm from the centre at any angle, any drive angle,
+/// and half the time omni rollers, else a roller angle within +-50 degrees.
+fn arb_wheel() -> impl Strategy<Value = (f64, f64, f64, f64)> {
+    (
+        0.05f64..0.5,
+        0.0f64..std::f64::consts::TAU,
+        0.0f64..std::f64::consts::TAU,
+        prop_oneof![Just(0.0), -0.87f64..0.87],
+    )
+}
+
+/// Random layout whose reciprocal condition number is at least 0.05 (every real robot's
+/// is far higher), converted to the scalar `T`.
+fn arb_layout<T: RealField + Copy, const N: usize>() -> impl Strategy<Value = Layout<T, N>> {
+    prop::collection::vec(arb_wheel(), N).prop_filter_map("ill-conditioned layout", |ws| {
+        let mut wheels = [Wheel::new(T::zero(), T::zero(), T::zero(), T::zero()); N];
+        for (w, (r, a, drive, gamma)) in wheels.iter_mut().zip(ws) {
+            let c = |x: f64| nalgebra::convert::<f64, T>(x);
+            *w = Wheel::new(c(r * a.cos()), c(r * a.sin()), c(drive), c(gamma));
+        }
+        let layout = Layout::from_wheels(wheels).ok()?;
+        let rc = pinv::reciprocal_condition(layout.velocity_coupling(), layout.radius());
+        (rc > nalgebra::convert(0.05)).then_some(layout)
+    })
+}
+
+/// The SVD pseudoinverse, the oracle: a one-sided (Hestenes) Jacobi SVD.
+///
+/// nalgebra's own `svd`/`pseudo_inverse` (0.35.0) is not used: on the symmetric robot's
+/// `D` (phi = 0.353, R = 0.0554) it returns singular values 0.6968 and 0.1117 instead of
+/// `2 sin phi = 0.6914` and `2R = 0.1108`, a reconstruction error of 0.043 (the known
+/// nalgebra issue #1172). Jacobi rotations of column pairs are the textbook accurate SVD.
+fn svd_pinv<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> Result<SMatrix<T, C, R>, TestCaseError> {
+    // Work on the tall orientation; pinv(A^T) = pinv(A)^T.
+    if R < C {
+        return svd_pinv(&m.transpose()).map(|p| p.transpose());
+    }
+    let mut a = nalgebra::DMatrix::from_column_slice(R, C, m.as_slice());
+    let mut v = nalgebra::DMatrix::<T>::identity(C, C);
+    let eps = T::default_epsilon();
+    for _sweep in 0..60 {
+        let mut rotated = false;
+        for i in 0..C {
+            for j in (i + 1)..C {
+                let alpha = a.column(i).norm_squared();
+                let beta = a.column(j).norm_squared();
+                let gamma = a.column(i).dot(&a.column(j));
+                if gamma.abs() <= eps * (alpha * beta).sqrt() {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (gamma + gamma);
+                let t = zeta.signum() / (zeta.abs() + (T::one() + zeta * zeta).sqrt());
+                let c = (T::one() + t * t).sqrt().recip();
+                let s = c * t;
+                for mat in [&mut a, &mut v] {
+                    for r in 0..mat.nrows() {
+                        let (x, y) = (mat[(r, i)], mat[(r, j)]);
+                        mat[(r, i)] = c * x - s * y;
+                        mat[(r, j)] = s * x + c * y;
+                    }
+                }
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    // A V = U S: the column norms are the singular values.
+    let mut p = nalgebra::DMatrix::<T>::zeros(C, R);
+    let smax = (0..C).map(|k| a.column(k).norm()).fold(T::zero(), |x, y| x.max(y));
+    for k in 0..C {
+        let sigma = a.column(k).norm();
+        if sigma <= smax * eps * nalgebra::convert((R * C) as f64) {
+            return Err(TestCaseError::fail("oracle: rank deficient"));
+        }
+        // pinv = V S^-1 U^T = sum_k v_k (a_k / sigma^2)^T
+        p += v.column(k) * (a.column(k) / (sigma * sigma)).transpose();
+    }
+    Ok(SMatrix::<T, C, R>::from_column_slice(p.as_slice()))
+}
+
+fn arb_vec<T: RealField + Copy, const K: usize>() -> impl Strategy<Value = SVector<T, K>> {
+    prop::collection::vec(-3.0f64..3.0, K)
+        .prop_map(|v| SVector::<T, K>::from_iterator(v.into_iter().map(nalgebra::convert::<f64, T>)))
+}
+
+fn check_pinv<T: RealField + Copy, const N: usize>(l: &Layout<T, N>, tol: f64) -> Result<(), TestCaseError> {
+    let d = *l.velocity_coupling();
+    let p = *l.velocity_coupling_pinv();
+    close("D+ D = I", &(p * d), &SMatrix::<T, 3, 3>::identity(), tol)?;
+    close("D D+ D = D", &(d * p * d), &d, tol)?;
+    close("D+ D D+ = D+", &(p * d * p), &p, tol)?;
+    let dp = d * p;
+    close("D D+ symmetric", &dp, &dp.transpose(), tol)?;
+    let pd = p * d;
+    close("D+ D symmetric", &pd, &pd.transpose(), tol)?;
+    let general = pinv::general(&d).ok_or_else(|| TestCaseError::fail("general pinv failed"))?;
+    close("stored D+ = (D^T D)^-1 D^T", &p, &general, tol)?;
+    let oracle = svd_pinv(&d)?;
+    close("D+ = SVD oracle", &p, &oracle, tol)?;
+    Ok(())
+}
+
+fn check_projector<T: RealField + Copy, const N: usize>(
+    l: &Layout<T, N>,
+    v: SVector<T, 3>,
+    m: SVector<T, N>,
+    tol: f64,
+) -> Result<(), TestCaseError> {
+    let proj = l.projector();
+    let d = *l.velocity_coupling();
+    close("P symmetric", &proj, &proj.transpose(), tol)?;
+    close("P idempotent", &(proj * proj), &proj, tol)?;
+    close("P D = 0", &(proj * d), &SMatrix::<T, N, 3>::zeros(), tol)?;
+    close("slip_residual = P m", &l.slip_residual(&m), &(proj * m), tol)?;
+    let consistent = l.wheel_speeds(&Twist::from_vector(&v));
+    close("slip_residual(D v) = 0", &l.slip_residual(&consistent), &SVector::<T, N>::zeros(), tol)?;
+    close("twist(D v) = v", &l.twist(&consistent).to_vector(), &v, tol)?;
+    prop_assert!(l.is_consistent(&consistent, nalgebra::convert(tol * 10.0)));
+    let fixed = l.make_consistent(&m);
+    close("make_consistent idempotent", &l.make_consistent(&fixed), &fixed, tol)?;
+    close("make_consistent is consistent", &l.slip_residual(&fixed), &SVector::<T, N>::zeros(), tol)?;
+    // Nearest consistent vector: no rigid motion's wheel speeds are closer to m.
+    let other = (m - consistent).norm();
+    let best = (m - fixed).norm();
+    prop_assert!(best <= other * (T::one() + nalgebra::convert(tol)) + nalgebra::convert(tol));
+    // Kernel basis: N - 3 orthonormal vectors spanning the range of P, annihilated by D^T.
+    prop_assert_eq!(l.kernel_dim(), N - 3);
+    prop_assert!(l.kernel_vector(N - 3).is_none());
+    let mut basis = SMatrix::<T, N, N>::zeros();
+    for k in 0..N - 3 {
+        let g = l.kernel_vector(k).ok_or_else(|| TestCaseError::fail("missing kernel vector"))?;
+        close("D^T g = 0", &(d.transpose() * g), &SVector::<T, 3>::zeros(), tol)?;
+        basis.set_column(k, &g);
+    }
+    close("kernel basis orthonormal and spans range(P)", &(basis * basis.transpose()), &proj, tol)?;
+    Ok(())
+}
+
+fn check_dynamics<T: RealField + Copy, const N: usize>(
+    l: &Layout<T, N>,
+    a: SVector<T, 3>,
+    g: SVector<T, N>,
+    tol: f64,
+) -> Result<(), TestCaseError> {
+    let robot = Robot::with_alpha(l.clone(), nalgebra::convert(2.5), nalgebra::convert(0.5))
+        .map_err(|e| TestCaseError::fail(format!("{e}")))?;
+    let c = *robot.force_coupling();
+    let cp = *robot.force_coupling_pinv();
+    close("C C+ = I", &(c * cp), &SMatrix::<T, 3, 3>::identity(), tol)?;
+    close("C C+ C = C", &(c * cp * c), &c, tol)?;
+    close("C+ C C+ = C+", &(cp * c * cp), &cp, tol)?;
+    let ccp = c * cp;
+    close("C C+ symmetric", &ccp, &ccp.transpose(), tol)?;
+    let cpc = cp * c;
+    close("C+ C symmetric", &cpc, &cpc.transpose(), tol)?;
+    let oracle = svd_pinv(&c)?;
+    close("C+ = SVD oracle", &cp, &oracle, tol)?;
+    let acc = Acceleration::from_vector(&a);
+    let f = robot.forces(&acc);
+    close("accelerations(forces(a)) = a", &robot.accelerations(&f).to_vector(), &a, tol)?;
+    // Orthogonal to the kernel of C ...
+    let k = robot.layout().projector() * g;
+    close("C k = 0", &(c * k), &SVector::<T, 3>::zeros(), tol)?;
+    let scale = (f.norm() * k.norm()).max(T::one());
+    prop_assert!(f.dot(&k).abs() <= nalgebra::convert::<f64, T>(tol) * scale);
+    // ... so of least norm among all solutions f + k.
+    prop_assert!((f + k).norm() >= f.norm() * (T::one() - nalgebra::convert(tol)));
+    // Speed increments: dt D C f.
+    let dt: T = nalgebra::convert(0.01);
+    let expected = l.velocity_coupling() * (c * f) * dt;
+    close("wheel_speed_increments", &robot.wheel_speed_increments(&f, dt), &expected, tol)?;
+    Ok(())
+}
+
+macro_rules! layout_properties {
+    ($($name:ident: $t:ty, $n:literal, $tol:expr;)*) => {$(
+        mod $name {
+            use super::*;
+            proptest! {
+                #![proptest_config(ProptestConfig::with_cases(128))]
+                #[test]
+                fn pseudoinverse_is_moore_penrose(l in arb_layout::<$t, $n>()) {
+                    check_pinv(&l, $tol)?;
+                }
+                #[test]
+                fn projector_and_consistency(l in arb_layout::<$t, $n>(), v in arb_vec::<$t, 3>(), m in arb_vec::<$t, $n>()) {
+                    check_projector(&l, v, m, $tol)?;
+                }
+                #[test]
+                fn least_norm_forces(l in arb_layout::<$t, $n>(), a in arb_vec::<$t, 3>(), g in arb_vec::<$t, $n>()) {
+                    check_dynamics(&l, a, g, $tol)?;
+                }
+            }
+        }
+    )*};
+}
+
+layout_properties! {
+    f64_n3: f64, 3, 1e-9;
+    f64_n4: f64, 4, 1e-9;
+    f64_n5: f64, 5, 1e-9;
+    f64_n6: f64, 6, 1e-9;
+    f64_n7: f64, 7, 1e-9;
+    f64_n8: f64, 8, 1e-9;
+    f32_n3: f32, 3, 2e-3;
+    f32_n4: f32, 4, 2e-3;
+    f32_n5: f32, 5, 2e-3;
+    f32_n6: f32, 6, 2e-3;
+    f32_n7: f32, 7, 2e-3;
+    f32_n8: f32, 8, 2e-3;
+}
+
+/// The paper's closed forms equal the general path and the SVD oracle for every angle.
+fn check_closed_forms<T: RealField + Copy>(phi: f64, theta: f64, r: f64, tol: f64) -> Result<(), TestCaseError> {
+    let c = |x: f64| nalgebra::convert::<f64, T>(x);
+    let fail = |e: omni_core::Error| TestCaseError::fail(format!("{e}"));
+    let sym = Layout::<T, 4>::symmetric4(c(phi), c(r)).map_err(fail)?;
+    check_pinv(&sym, tol)?;
+    let asym = Layout::<T, 4>::asymmetric4(c(phi), c(theta), c(r)).map_err(fail)?;
+    check_pinv(&asym, tol)?;
+    // With theta = phi the asymmetric closed form is the symmetric one.
+    close(
+        "asymmetric(phi, phi) = symmetric(phi)",
+        &pinv::asymmetric4(c(phi), c(phi), c(r)),
+        &pinv::symmetric4(c(phi), c(r)),
+        tol,
+    )?;
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+    #[test]
+    fn closed_forms_f64(phi in 0.1f64..1.47, theta in 0.1f64..1.47, r in 0.03f64..0.5) {
+        check_closed_forms::<f64>(phi, theta, r, 1e-9)?;
+    }
+    #[test]
+    fn closed_forms_f32(phi in 0.1f64..1.47, theta in 0.1f64..1.47, r in 0.03f64..0.5) {
+        check_closed_forms::<f32>(phi, theta, r, 1e-3)?;
+    }
+}
+
+/// The paper's "effective motors" by brute force: the linear program
+/// `max F  s.t.  D^T f = F (u, 0), |f_i| <= 1, f_k = 0 for failed wheels` solved by
+/// enumerating its basic solutions (all but two healthy forces at +-1, then a 3x3 solve).
+fn effective_motors_oracle<const N: usize>(l: &Layout<f64, N>, heading: f64, healthy: &[bool; N]) -> f64 {
+    let d = l.velocity_coupling();
+    let g = |k: usize| d.row(k).transpose();
+    let w = nalgebra::Vector3::new(heading.cos(), heading.sin(), 0.0);
+    let live: Vec<usize> = (0..N).filter(|&k| healthy[k]).collect();
+    let mut best = 0.0f64;
+    for (a, &i) in live.iter().enumerate() {
+        for &j in &live[a + 1..] {
+            let others: Vec<usize> = live.iter().copied().filter(|&k| k != i && k != j).collect();
+            let m = nalgebra::Matrix3::from_columns(&[g(i), g(j), -w]);
+            let Some(inv) = m.try_inverse() else { continue };
+            for signs in 0..(1u32 << others.len()) {
+                let mut rhs = nalgebra::Vector3::zeros();
+                for (b, &k) in others.iter().enumerate() {
+                    let s = if signs >> b & 1 == 1 { 1.0 } else { -1.0 };
+                    rhs -= g(k) * s;
+                }
+                let x = inv * rhs;
+                if x[0].abs() <= 1.0 + 1e-9 && x[1].abs() <= 1.0 + 1e-9 {
+                    best = best.max(x[2]);
+                }
+            }
+        }
+    }
+    best
+}
+
+macro_rules! effective_motor_properties {
+    ($($name:ident: $n:literal;)*) => {$(
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+            #[test]
+            fn $name(l in arb_layout::<f64, $n>(), heading in 0.0f64..std::f64::consts::TAU, failed in 0usize..$n) {
+                let all = [true; $n];
+                let got = l.effective_motors(heading).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+                let want = effective_motors_oracle(&l, heading, &all);
+                prop_assert!((got - want).abs() <= 1e-7 * want.max(1.0), "all motors: {} vs LP {}", got, want);
+                let mut healthy = all;
+                healthy[failed] = false;
+                let got = l.effective_motors_with(heading, &healthy).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+                let want = effective_motors_oracle(&l, heading, &healthy);
+                prop_assert!((got - want).abs() <= 1e-7 * want.max(1.0), "motor {} failed: {} vs LP {}", failed, got, want);
+                // The velocity envelope: the top speed drives the busiest wheel exactly at the limit.
+                let top = l.top_speed(heading, 3.0).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+                let s = l.wheel_speeds(&Twist::new(top * heading.cos(), top * heading.sin(), 0.0));
+                prop_assert!((s.amax() - 3.0).abs() < 1e-9);
+            }
+        }
+    )*};
+}
+
+effective_motor_properties! {
+    effective_motors_n4: 4;
+    effective_motors_n5: 5;
+    effective_motors_n6: 6;
+}
