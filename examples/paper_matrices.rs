@@ -10,7 +10,8 @@ use omni::{Acceleration, Layout, Robot, Twist};
 fn show<const R: usize, const C: usize>(title: &str, m: &SMatrix<f64, R, C>) {
     println!("{title}");
     for row in m.row_iter() {
-        let cells: Vec<String> = row.iter().map(|x| format!("{:>9.4}", if x.abs() < 5e-13 { 0.0 } else { *x })).collect();
+        let cells: Vec<String> =
+            row.iter().map(|x| format!("{:>9.4}", if x.abs() < 5e-13 { 0.0 } else { *x })).collect();
         println!("  [{} ]", cells.join(""));
     }
 }

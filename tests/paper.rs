@@ -42,6 +42,7 @@ fn section3_symmetric_d() {
     for phi in angles() {
         let (s, c) = phi.sin_cos();
         let (l, _) = symmetric(phi);
+        #[rustfmt::skip]
         let printed = Matrix4x3::new(-s, c, 1.0, -s, -c, 1.0, s, -c, 1.0, s, c, 1.0);
         assert_relative_eq!(l.velocity_coupling() * t_inv(R), printed, epsilon = 1e-12);
         // Driving forward gives the paper's (1,-1,-1,1) pattern, times cos(phi).
@@ -59,16 +60,19 @@ fn section3_and_9_symmetric_pinv_and_projector() {
     for phi in angles() {
         let (s, c) = phi.sin_cos();
         let (l, _) = symmetric(phi);
+        #[rustfmt::skip]
         let printed = Matrix3x4::new(
             -1.0 / s, -1.0 / s, 1.0 / s, 1.0 / s,
             1.0 / c, -1.0 / c, -1.0 / c, 1.0 / c,
             1.0, 1.0, 1.0, 1.0,
         ) / 4.0;
         assert_relative_eq!(t(R) * l.velocity_coupling_pinv(), printed, epsilon = 1e-12);
+        #[rustfmt::skip]
         let ddp = Matrix4::new(
             3.0, 1.0, -1.0, 1.0, 1.0, 3.0, 1.0, -1.0, -1.0, 1.0, 3.0, 1.0, 1.0, -1.0, 1.0, 3.0,
         ) / 4.0;
         assert_relative_eq!(l.velocity_coupling() * l.velocity_coupling_pinv(), ddp, epsilon = 1e-12);
+        #[rustfmt::skip]
         let p = Matrix4::new(
             1.0, -1.0, 1.0, -1.0, -1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0, -1.0, 1.0, -1.0, 1.0,
         ) / 4.0;
@@ -83,17 +87,17 @@ fn section9_check_is_v1_minus_v2_plus_v3_minus_v4() {
     let k = Vector4::new(1.0, -1.0, 1.0, -1.0);
     for phi in angles() {
         let (l, _) = symmetric(phi);
-        for m in [
-            Vector4::new(0.3, -1.2, 0.7, 2.0),
-            Vector4::new(1.0, 0.0, 0.0, 0.0),
-            Vector4::new(-0.5, 0.25, 4.0, 1.0),
-        ] {
+        for m in
+            [Vector4::new(0.3, -1.2, 0.7, 2.0), Vector4::new(1.0, 0.0, 0.0, 0.0), Vector4::new(-0.5, 0.25, 4.0, 1.0)]
+        {
             let check = m[0] - m[1] + m[2] - m[3];
             assert_relative_eq!(l.slip_residual(&m), k * (check / 4.0), epsilon = 1e-12);
             // Section 10's correction m - (v1 - v2 + v3 - v4)/4 (1,-1,1,-1).
             assert_relative_eq!(l.make_consistent(&m), m - k * (check / 4.0), epsilon = 1e-12);
         }
-        for m in [Vector4::new(1.0, 1.0, 1.0, 1.0), Vector4::new(1.0, -1.0, -1.0, 1.0), Vector4::new(-1.0, -1.0, 1.0, 1.0)] {
+        for m in
+            [Vector4::new(1.0, 1.0, 1.0, 1.0), Vector4::new(1.0, -1.0, -1.0, 1.0), Vector4::new(-1.0, -1.0, 1.0, 1.0)]
+        {
             assert!(l.is_consistent(&m, 1e-12));
         }
         // The kernel of C_alpha is spanned by (1,-1,1,-1) (Section 10).
@@ -108,6 +112,7 @@ fn section2_and_3_force_coupling() {
     for phi in angles() {
         let (s, c) = phi.sin_cos();
         let (l, robot) = symmetric(phi);
+        #[rustfmt::skip]
         let printed = Matrix3x4::new(
             -s, -s, s, s,
             c, -c, -c, c,
@@ -115,6 +120,7 @@ fn section2_and_3_force_coupling() {
         ) / M;
         assert_relative_eq!(t(R) * robot.force_coupling(), printed, epsilon = 1e-12);
         let a = s * s - c * c;
+        #[rustfmt::skip]
         let dc = Matrix4::repeat(1.0 / (M * ALPHA))
             + Matrix4::new(1.0, a, -1.0, -a, a, 1.0, -a, -1.0, -1.0, -a, 1.0, a, -a, -1.0, a, 1.0) / M;
         assert_relative_eq!(l.velocity_coupling() * robot.force_coupling(), dc, epsilon = 1e-12);
@@ -159,9 +165,11 @@ fn section6_asymmetric_robot() {
         let (sp, cp, st, ct) = (phi.sin(), phi.cos(), theta.sin(), theta.cos());
         let l = Layout::asymmetric4(phi, theta, R).expect("valid layout");
         let robot = Robot::with_alpha(l.clone(), M, ALPHA).expect("valid robot");
+        #[rustfmt::skip]
         let d_printed = Matrix4x3::new(-sp, cp, 1.0, -sp, -cp, 1.0, st, -ct, 1.0, st, ct, 1.0);
         assert_relative_eq!(l.velocity_coupling() * t_inv(R), d_printed, epsilon = 1e-12);
         let ia = 1.0 / ALPHA;
+        #[rustfmt::skip]
         let c_printed = Matrix3x4::new(-sp, -sp, st, st, cp, -cp, -ct, ct, ia, ia, ia, ia) / M;
         assert_relative_eq!(t(R) * robot.force_coupling(), c_printed, epsilon = 1e-12);
         // D+: the printed form with its two errors corrected (erratum E3).
@@ -169,8 +177,10 @@ fn section6_asymmetric_robot() {
         let j = cp / (2.0 * cp * cp + 2.0 * ct * ct);
         let k = st / (2.0 * sp + 2.0 * st);
         let l_corr = ct / (2.0 * cp * cp + 2.0 * ct * ct);
+        #[rustfmt::skip]
         let corrected = Matrix3x4::new(-i, -i, i, i, j, -j, -l_corr, l_corr, k, k, 0.5 - k, 0.5 - k);
         assert_relative_eq!(t(R) * l.velocity_coupling_pinv(), corrected, epsilon = 1e-12);
+        #[rustfmt::skip]
         let printed = Matrix3x4::new(-i, -i, i, i, j, -j, -(1.0 - j), 1.0 - j, k, k, 1.0 - k, 1.0 - k);
         assert!((printed * d_printed - Matrix3::identity()).amax() > 0.1, "the printed D+ is not a left inverse");
         // D C_alpha.
@@ -178,6 +188,7 @@ fn section6_asymmetric_robot() {
         let d = st * st - ct * ct;
         let b = -sp * st - cp * ct;
         let c = -sp * st + cp * ct;
+        #[rustfmt::skip]
         let dc = Matrix4::repeat(1.0 / (M * ALPHA))
             + Matrix4::new(1.0, a, b, c, a, 1.0, c, b, b, c, 1.0, d, c, b, d, 1.0) / M;
         assert_relative_eq!(l.velocity_coupling() * robot.force_coupling(), dc, epsilon = 1e-12);
@@ -203,8 +214,16 @@ fn section11_without_motor_1() {
         let (l, robot) = symmetric(phi);
         let paper = |f: Vector4<f64>| t(R) * robot.accelerations(&f).to_vector();
         // p = (0,0,-1,1) forward, q = (0,-1,1,0) sideways to the right, r = (0,1,0,1) rotation.
-        assert_relative_eq!(paper(Vector4::new(0.0, 0.0, -1.0, 1.0)), Vector3::new(0.0, 2.0 * c / M, 0.0), epsilon = 1e-12);
-        assert_relative_eq!(paper(Vector4::new(0.0, -1.0, 1.0, 0.0)), Vector3::new(2.0 * s / M, 0.0, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(
+            paper(Vector4::new(0.0, 0.0, -1.0, 1.0)),
+            Vector3::new(0.0, 2.0 * c / M, 0.0),
+            epsilon = 1e-12
+        );
+        assert_relative_eq!(
+            paper(Vector4::new(0.0, -1.0, 1.0, 0.0)),
+            Vector3::new(2.0 * s / M, 0.0, 0.0),
+            epsilon = 1e-12
+        );
         let rot = paper(Vector4::new(0.0, 1.0, 0.0, 1.0));
         assert_relative_eq!(rot, Vector3::new(0.0, 0.0, 2.0 / (ALPHA * M)), epsilon = 1e-12);
         // "The only torque combinations with such properties": with f1 = 0 the three healthy
@@ -214,7 +233,11 @@ fn section11_without_motor_1() {
         // Half as fast: half the effective motors forward and sideways.
         let mask = [false, true, true, true];
         assert_relative_eq!(l.effective_motors_with(0.0, &mask).unwrap(), 2.0 * c, epsilon = 1e-9);
-        assert_relative_eq!(l.effective_motors_with(-core::f64::consts::FRAC_PI_2, &mask).unwrap(), 2.0 * s, epsilon = 1e-9);
+        assert_relative_eq!(
+            l.effective_motors_with(-core::f64::consts::FRAC_PI_2, &mask).unwrap(),
+            2.0 * s,
+            epsilon = 1e-9
+        );
     }
 }
 

@@ -45,8 +45,8 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
     /// ```
     pub fn from_wheels(wheels: [Wheel<T>; N]) -> Result<Self, Error> {
         check_wheels(&wheels)?;
-        let mean = wheels.iter().fold(T::zero(), |acc, w| acc + w.position.norm())
-            / nalgebra::convert::<f64, T>(N as f64);
+        let mean =
+            wheels.iter().fold(T::zero(), |acc, w| acc + w.position.norm()) / nalgebra::convert::<f64, T>(N as f64);
         let radius = positive(mean, "mean wheel distance from the centre")?;
         Self::build(wheels, radius, None)
     }
@@ -258,9 +258,8 @@ fn orthonormal_columns<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>
     let mut rest = *p;
     let mut basis = SMatrix::<T, N, N>::zeros();
     for k in 0..count {
-        let (best, norm) = (0..N)
-            .map(|j| (j, rest.column(j).norm()))
-            .fold((0, T::zero()), |acc, c| if c.1 > acc.1 { c } else { acc });
+        let (best, norm) =
+            (0..N).map(|j| (j, rest.column(j).norm())).fold((0, T::zero()), |acc, c| if c.1 > acc.1 { c } else { acc });
         if norm <= T::zero() {
             break;
         }

@@ -37,12 +37,7 @@ impl<T: RealField + Copy> Wheel<T> {
     /// contact point lies `distance` m from the centre along it, and the wheel drives
     /// along `axis_angle + pi/2` (counter-clockwise around the robot).
     pub fn radial(axis_angle: T, distance: T, roller_angle: T) -> Self {
-        Self::new(
-            distance * axis_angle.cos(),
-            distance * axis_angle.sin(),
-            axis_angle + T::frac_pi_2(),
-            roller_angle,
-        )
+        Self::new(distance * axis_angle.cos(), distance * axis_angle.sin(), axis_angle + T::frac_pi_2(), roller_angle)
     }
 
     /// Unit drive direction `d_i`.

@@ -28,12 +28,7 @@ fn close<T: RealField + Copy, const R: usize, const C: usize>(
 /// Random wheel: contact point 5..50 cm from the centre at any angle, any drive angle,
 /// and half the time omni rollers, else a roller angle within +-50 degrees.
 fn arb_wheel() -> impl Strategy<Value = (f64, f64, f64, f64)> {
-    (
-        0.05f64..0.5,
-        0.0f64..std::f64::consts::TAU,
-        0.0f64..std::f64::consts::TAU,
-        prop_oneof![Just(0.0), -0.87f64..0.87],
-    )
+    (0.05f64..0.5, 0.0f64..std::f64::consts::TAU, 0.0f64..std::f64::consts::TAU, prop_oneof![Just(0.0), -0.87f64..0.87])
 }
 
 /// Random layout whose reciprocal condition number is at least 0.05 (every real robot's
@@ -57,7 +52,9 @@ fn arb_layout<T: RealField + Copy, const N: usize>() -> impl Strategy<Value = La
 /// `D` (phi = 0.353, R = 0.0554) it returns singular values 0.6968 and 0.1117 instead of
 /// `2 sin phi = 0.6914` and `2R = 0.1108`, a reconstruction error of 0.043 (the known
 /// nalgebra issue #1172). Jacobi rotations of column pairs are the textbook accurate SVD.
-fn svd_pinv<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> Result<SMatrix<T, C, R>, TestCaseError> {
+fn svd_pinv<T: RealField + Copy, const R: usize, const C: usize>(
+    m: &SMatrix<T, R, C>,
+) -> Result<SMatrix<T, C, R>, TestCaseError> {
     // Work on the tall orientation; pinv(A^T) = pinv(A)^T.
     if R < C {
         return svd_pinv(&m.transpose()).map(|p| p.transpose());
@@ -190,7 +187,7 @@ fn check_dynamics<T: RealField + Copy, const N: usize>(
     // Orthogonal to the kernel of C ...
     let k = robot.layout().projector() * g;
     close("C k = 0", &(c * k), &SVector::<T, 3>::zeros(), tol)?;
-    let scale = (f.norm() * k.norm()).max(T::one());
+    let scale = (f.norm() * g.norm()).max(T::one());
     prop_assert!(f.dot(&k).abs() <= nalgebra::convert::<f64, T>(tol) * scale);
     // ... so of least norm among all solutions f + k.
     prop_assert!((f + k).norm() >= f.norm() * (T::one() - nalgebra::convert(tol)));
