@@ -91,3 +91,36 @@ fn alpha_round_trips() {
     assert_relative_eq!(r.inertia(), 0.5 * 2.5 * 0.08 * 0.08);
     assert_relative_eq!(r.alpha(), 0.5, epsilon = 1e-12);
 }
+
+/// ROS 2's `omni_wheel_drive_controller` (ros2_controllers) commands wheel `i` at
+/// `(sin(th_i) vx - cos(th_i) vy - R omega) / r` rad/s with `th_i = wheel_offset + 2 pi i / n`:
+/// the same wheels as our `Layout::regular(R, wheel_offset)`, turning the other way.
+/// So our rim speed is `-r` times its wheel velocity (docs/CONVENTIONS.md).
+#[test]
+fn ros2_omni_wheel_drive_controller_mapping() {
+    let (big_r, r, offset) = (0.2, 0.05, 0.3);
+    let layout = Layout::<f64, 4>::regular(big_r, offset).unwrap();
+    let (vx, vy, om) = (0.4, -0.3, 1.1);
+    let ours = layout.wheel_speeds(&Twist::new(vx, vy, om));
+    for (i, s) in ours.iter().enumerate() {
+        let th = offset + core::f64::consts::TAU * i as f64 / 4.0;
+        let ros = (th.sin() * vx - th.cos() * vy - om * big_r) / r;
+        assert_relative_eq!(*s, -r * ros, epsilon = 1e-12);
+    }
+}
+
+/// ROS 2's `mecanum_drive_controller` uses the same formulas as WPILib, in rad/s and in the
+/// order FL, FR, RR, RL: our wheels 2 and 3 (RL, RR) swap places.
+#[test]
+fn ros2_mecanum_drive_controller_mapping() {
+    let (l, w, r) = (0.3, 0.25, 0.05);
+    let layout = Layout::<f64, 4>::mecanum(l, w).unwrap();
+    let (vx, vy, om) = (0.4, -0.3, 1.1);
+    let ours = layout.wheel_speeds(&Twist::new(vx, vy, om));
+    let k = l + w;
+    let ros = [(vx - vy - k * om) / r, (vx + vy + k * om) / r, (vx - vy + k * om) / r, (vx + vy - k * om) / r];
+    let ros_order = [0usize, 1, 3, 2]; // ROS index j holds our wheel ros_order[j]
+    for (j, &ours_index) in ros_order.iter().enumerate() {
+        assert_relative_eq!(ours[ours_index], r * ros[j], epsilon = 1e-12);
+    }
+}
