@@ -18,6 +18,13 @@ pub const MAX_ROLLER_ANGLE_DEG: f64 = 80.0;
 ///   roller axis from `d_i` towards the motor axis `a_i` (which is `d_i` turned by -90 degrees).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: nalgebra::Scalar + serde::Serialize",
+        deserialize = "T: nalgebra::Scalar + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Wheel<T> {
     /// Contact point relative to the centre of the robot, m.
     pub position: Vector2<T>,
