@@ -42,17 +42,33 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod allocation;
 mod capability;
+pub mod controller;
 pub mod dynamics;
 pub mod error;
 pub mod layout;
+pub mod limits;
 pub mod motion;
+pub mod motor;
+pub mod odometry;
+pub mod pid;
 pub mod pinv;
+pub mod presets;
+pub mod slip;
+pub mod traction;
 pub mod wheel;
 
+pub use allocation::{AllocationMode, Allocator};
+pub use controller::{Command, ControlMode, Controller, ControllerConfig, Faults, Frame, Measurements, Output};
 pub use dynamics::Robot;
 pub use error::Error;
 pub use layout::Layout;
+pub use limits::{MotionLimits, Priority, TwistLimiter};
 pub use motion::{Acceleration, Twist};
+pub use motor::DcMotor;
 pub use nalgebra;
+pub use odometry::{Odometry, Pose};
+pub use pid::{Pid, PidConfig};
+pub use slip::{SlipConfig, SlipMonitor};
 pub use wheel::Wheel;

@@ -18,7 +18,10 @@ pub struct Twist<T> {
     pub omega: T,
 }
 
-/// A planar acceleration in the body frame (of the body-frame velocity components).
+/// A planar acceleration expressed in the body frame: the inertial acceleration of the
+/// centre of mass (`F / m`) and the angular acceleration. For a turning robot the rate of
+/// change of the body-frame velocity components is this minus `omega x v`, i.e.
+/// `d/dt (vx, vy) = (ax + omega vy, ay - omega vx)`.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Acceleration<T> {
@@ -36,6 +39,10 @@ macro_rules! planar_vector {
             /// Builds it from its three components (units as the fields say).
             pub const fn new($a: T, $b: T, $c: T) -> Self {
                 Self { $a, $b, $c }
+            }
+            /// All components zero.
+            pub fn zero() -> Self {
+                Self::new(T::zero(), T::zero(), T::zero())
             }
             /// The components as a column vector, in field order.
             pub fn to_vector(&self) -> Vector3<T> {

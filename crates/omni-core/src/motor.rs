@@ -1,0 +1,97 @@
+//! The brushed DC motor at each wheel: the voltage that gives a wanted force at the
+//! measured speed (back-EMF feedforward), and the hardware edge (polarity, encoder ticks).
+//!
+//! `V = R i + k_e w_m` with current `i = f r_w / (G k_t eta)` and motor speed
+//! `w_m = G s / r_w`; the inductance is ignored at control rates (`L/R` is well under a
+//! millisecond). Re-computing `V` every tick is the paper's Section 8 (`V1 = V0 + E`) taken
+//! to its limit: the torque stays constant as the wheel speeds up.
+
+use nalgebra::RealField;
+
+use crate::error::{Error, positive};
+
+/// Parameters of one drive: motor, gearbox, wheel and encoder.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct DcMotor<T> {
+    /// Terminal resistance, ohm.
+    pub resistance: T,
+    /// Torque constant, N m / A.
+    pub torque_constant: T,
+    /// Back-EMF constant, V s / rad (equal to the torque constant in SI units).
+    pub back_emf_constant: T,
+    /// Gear ratio `G`: motor turns per wheel turn.
+    pub gear_ratio: T,
+    /// Gearbox efficiency (0, 1].
+    pub efficiency: T,
+    /// Supply voltage, V: the largest magnitude the driver can apply.
+    pub supply_voltage: T,
+    /// Current limit, A.
+    pub current_limit: T,
+    /// Wheel radius, m.
+    pub wheel_radius: T,
+    /// Encoder ticks per wheel revolution (after the gear).
+    pub ticks_per_wheel_revolution: T,
+    /// True when the motor is wired so that a positive voltage drives the wheel against its
+    /// drive direction. Applied only here, at the edge.
+    pub inverted: bool,
+}
+
+impl<T: RealField + Copy> DcMotor<T> {
+    /// Checks that every parameter is finite and positive (efficiency at most 1).
+    pub fn validate(self) -> Result<Self, Error> {
+        positive(self.resistance, "resistance")?;
+        positive(self.torque_constant, "torque_constant")?;
+        positive(self.back_emf_constant, "back_emf_constant")?;
+        positive(self.gear_ratio, "gear_ratio")?;
+        if positive(self.efficiency, "efficiency")? > T::one() {
+            return Err(Error::NonPositive { what: "1 - efficiency" });
+        }
+        positive(self.supply_voltage, "supply_voltage")?;
+        positive(self.current_limit, "current_limit")?;
+        positive(self.wheel_radius, "wheel_radius")?;
+        positive(self.ticks_per_wheel_revolution, "ticks_per_wheel_revolution")?;
+        Ok(self)
+    }
+
+    /// Motor current (A) for a traction force `force` N.
+    pub fn current_for(&self, force: T) -> T {
+        force * self.wheel_radius / (self.gear_ratio * self.torque_constant * self.efficiency)
+    }
+
+    /// The largest traction force (N) the current limit allows.
+    pub fn force_limit(&self) -> T {
+        self.current_limit * self.gear_ratio * self.torque_constant * self.efficiency / self.wheel_radius
+    }
+
+    /// Back-EMF (V) at rim speed `wheel_speed` m/s.
+    pub fn back_emf(&self, wheel_speed: T) -> T {
+        self.back_emf_constant * self.gear_ratio * wheel_speed / self.wheel_radius
+    }
+
+    /// The voltage (V, our sign convention) that gives `force` N at `wheel_speed` m/s, clamped
+    /// to the supply; the flag says whether the clamp acted.
+    pub fn voltage_for(&self, force: T, wheel_speed: T) -> (T, bool) {
+        let v = self.resistance * self.current_for(force) + self.back_emf(wheel_speed);
+        let s = self.supply_voltage;
+        if v > s {
+            (s, true)
+        } else if v < -s {
+            (-s, true)
+        } else {
+            (v, false)
+        }
+    }
+
+    /// Our-convention voltage turned into the voltage for the driver (polarity applied).
+    pub fn to_hardware(&self, voltage: T) -> T {
+        if self.inverted { -voltage } else { voltage }
+    }
+
+    /// Rim speed (m/s, our convention) from an encoder count change over `dt` s.
+    pub fn wheel_speed_from_ticks(&self, delta_ticks: i32, dt: T) -> T {
+        let ticks: T = nalgebra::convert(f64::from(delta_ticks));
+        let s = ticks / self.ticks_per_wheel_revolution * T::two_pi() * self.wheel_radius / dt;
+        if self.inverted { -s } else { s }
+    }
+}

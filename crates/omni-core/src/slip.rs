@@ -1,0 +1,181 @@
+//! The slip monitor: the consistency check of the paper's Section 9 made robust for firmware.
+//!
+//! The residual `r = P m` of the measured wheel speeds is zero for every rigid motion. Its
+//! **level** `|r| / max(rms(m), noise_floor)` is relative, so it means the same at any
+//! speed; below `noise_floor` m/s of wheel speed encoder quantisation would otherwise look
+//! like slip. The flag rises after `debounce_on` samples above `threshold` and falls after
+//! `debounce_off` samples below it. With five or more wheels the residual space has at
+//! least two dimensions, and the single slipping wheel is the one whose column of `P`
+//! explains the residual: then the estimate drops that wheel.
+
+use nalgebra::{RealField, SMatrix, SVector};
+
+use crate::error::{Error, finite, positive};
+use crate::layout::Layout;
+use crate::motion::Twist;
+use crate::pinv;
+
+/// Settings of the [`SlipMonitor`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SlipConfig<T> {
+    /// Wheel speed (rms, m/s) below which the residual is compared with this floor instead.
+    pub noise_floor: T,
+    /// Level (residual over rms wheel speed) above which a sample counts as slipping.
+    pub threshold: T,
+    /// Consecutive slipping samples before the flag rises.
+    pub debounce_on: u16,
+    /// Consecutive clean samples before the flag falls.
+    pub debounce_off: u16,
+    /// Factor (0..1] applied to the traction limits while slip lasts (traction control).
+    pub traction_derate: T,
+}
+
+impl<T: RealField + Copy> SlipConfig<T> {
+    /// Validated settings.
+    pub fn new(
+        noise_floor: T,
+        threshold: T,
+        debounce_on: u16,
+        debounce_off: u16,
+        traction_derate: T,
+    ) -> Result<Self, Error> {
+        positive(noise_floor, "noise_floor")?;
+        positive(threshold, "threshold")?;
+        if positive(traction_derate, "traction_derate")? > T::one() {
+            return Err(Error::NonPositive { what: "1 - traction_derate" });
+        }
+        Ok(Self { noise_floor, threshold, debounce_on, debounce_off, traction_derate })
+    }
+}
+
+impl<T: RealField + Copy> Default for SlipConfig<T> {
+    /// 5 cm/s floor, 8 % threshold, 3 samples on, 10 off, traction limits at 80 % on slip.
+    fn default() -> Self {
+        Self {
+            noise_floor: nalgebra::convert(0.05),
+            threshold: nalgebra::convert(0.08),
+            debounce_on: 3,
+            debounce_off: 10,
+            traction_derate: nalgebra::convert(0.8),
+        }
+    }
+}
+
+/// What the monitor saw in one sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlipStatus<T> {
+    /// The debounced slip flag.
+    pub slipping: bool,
+    /// This sample's level (dimensionless).
+    pub level: T,
+    /// This sample's residual norm, m/s.
+    pub magnitude: T,
+    /// The single slipping wheel, when it can be told (N >= 5 and one wheel explains the
+    /// residual); `None` otherwise.
+    pub wheel: Option<usize>,
+}
+
+/// Share of the residual's energy that one wheel must explain to be named the slipping one.
+const ISOLATION_SHARE: f64 = 0.9;
+/// The runner-up wheel may explain at most this share, or the answer is ambiguous.
+const AMBIGUITY_SHARE: f64 = 0.75;
+
+/// The debounced slip detector and the estimator that switches to consistent speeds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlipMonitor<T: RealField + Copy, const N: usize> {
+    config: SlipConfig<T>,
+    projector: SMatrix<T, N, N>,
+    /// `D+` of the layout without wheel k (column k zero), when that still has rank 3.
+    without: [Option<SMatrix<T, 3, N>>; N],
+    above: u16,
+    below: u16,
+    slipping: bool,
+    wheel: Option<usize>,
+}
+
+impl<T: RealField + Copy, const N: usize> SlipMonitor<T, N> {
+    /// A monitor for `layout` (does the heavy work: `P` and the N leave-one-out `D+`).
+    pub fn new(layout: &Layout<T, N>, config: SlipConfig<T>) -> Self {
+        let mut without = [None; N];
+        if N >= 5 {
+            for (k, slot) in without.iter_mut().enumerate() {
+                let mut d = *layout.velocity_coupling();
+                d.row_mut(k).fill(T::zero());
+                let ok = pinv::reciprocal_condition(&d, layout.radius()) >= pinv::min_reciprocal_condition::<T>();
+                *slot = if ok { pinv::general(&d) } else { None };
+            }
+        }
+        Self { config, projector: layout.projector(), without, above: 0, below: 0, slipping: false, wheel: None }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &SlipConfig<T> {
+        &self.config
+    }
+
+    /// Clears the flag and the debounce counters.
+    pub fn reset(&mut self) {
+        self.above = 0;
+        self.below = 0;
+        self.slipping = false;
+        self.wheel = None;
+    }
+
+    /// Checks one sample of measured wheel speeds (m/s) and returns the status and the twist
+    /// estimate: `D+ m` normally (least squares, i.e. of the corrected speeds `D D+ m`),
+    /// and without the slipping wheel while one is identified.
+    pub fn update(&mut self, layout: &Layout<T, N>, wheel_speeds: &SVector<T, N>) -> (SlipStatus<T>, Twist<T>) {
+        let r = self.projector * wheel_speeds;
+        let magnitude = r.norm();
+        let rms = (wheel_speeds.norm_squared() / nalgebra::convert::<f64, T>(N as f64)).sqrt();
+        let level = magnitude / rms.max(self.config.noise_floor);
+        if level > self.config.threshold {
+            self.above = self.above.saturating_add(1);
+            self.below = 0;
+        } else {
+            self.below = self.below.saturating_add(1);
+            self.above = 0;
+        }
+        if !self.slipping && self.above >= self.config.debounce_on.max(1) {
+            self.slipping = true;
+        } else if self.slipping && self.below >= self.config.debounce_off.max(1) {
+            self.slipping = false;
+            self.wheel = None;
+        }
+        if self.slipping && level > self.config.threshold {
+            self.wheel = self.isolate(&r);
+        }
+        let estimate = match self.wheel.and_then(|k| self.without.get(k).copied().flatten()) {
+            Some(pinv_without) if self.slipping => Twist::from_vector(&(pinv_without * wheel_speeds)),
+            _ => layout.twist(wheel_speeds),
+        };
+        let status = SlipStatus { slipping: self.slipping, level, magnitude, wheel: self.wheel };
+        (status, estimate)
+    }
+
+    /// The wheel whose column of `P` explains the residual, if one does unambiguously.
+    fn isolate(&self, r: &SVector<T, N>) -> Option<usize> {
+        if N < 5 {
+            return None;
+        }
+        let energy = r.norm_squared();
+        if energy <= T::zero() || !energy.is_finite() {
+            return None;
+        }
+        let mut shares = [T::zero(); N];
+        for (share, column) in shares.iter_mut().zip(self.projector.column_iter()) {
+            let cc = column.norm_squared();
+            if cc > T::zero() {
+                let rc = column.dot(r);
+                *share = rc * rc / (cc * energy);
+            }
+        }
+        let (best, best_share) =
+            shares.iter().enumerate().fold((0, T::zero()), |acc, (k, s)| if *s > acc.1 { (k, *s) } else { acc });
+        let runner_up = shares.iter().enumerate().filter(|(k, _)| *k != best).fold(T::zero(), |m, (_, s)| m.max(*s));
+        let confident =
+            best_share >= nalgebra::convert(ISOLATION_SHARE) && runner_up <= nalgebra::convert(AMBIGUITY_SHARE);
+        (confident && finite(best_share, "share").is_ok()).then_some(best)
+    }
+}

@@ -1,0 +1,374 @@
+//! Property tests of force allocation, limits and the other control building blocks.
+// Failed motors must get exactly zero: exact float comparisons are the point here.
+#![allow(clippy::float_cmp, clippy::needless_range_loop)]
+
+use nalgebra::{SMatrix, SVector, Vector2, Vector3};
+use omni_core::allocation::peak_ratio;
+use omni_core::limits::desaturate;
+use omni_core::odometry::{about_point, field_to_body, se2_displacement, wrap_angle};
+use omni_core::{
+    Acceleration, AllocationMode, Allocator, DcMotor, Layout, MotionLimits, Odometry, Pid, PidConfig, Pose, Priority,
+    Robot, Twist, TwistLimiter, Wheel, pinv,
+};
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+fn arb_robot<const N: usize>() -> impl Strategy<Value = Robot<f64, N>> {
+    prop::collection::vec(
+        (
+            0.05f64..0.4,
+            0.0f64..std::f64::consts::TAU,
+            0.0f64..std::f64::consts::TAU,
+            prop_oneof![Just(0.0), -0.8f64..0.8],
+        ),
+        N,
+    )
+    .prop_filter_map("ill-conditioned", |ws| {
+        let mut wheels = [Wheel::new(0.0, 0.0, 0.0, 0.0); N];
+        for (w, (r, a, d, g)) in wheels.iter_mut().zip(ws) {
+            *w = Wheel::new(r * a.cos(), r * a.sin(), d, g);
+        }
+        let l = Layout::from_wheels(wheels).ok()?;
+        (pinv::reciprocal_condition(l.velocity_coupling(), l.radius()) > 0.1).then_some(())?;
+        Robot::with_alpha(l, 2.5, 0.5).ok()
+    })
+}
+
+fn arb_acc() -> impl Strategy<Value = Acceleration<f64>> {
+    (-6.0f64..6.0, -6.0f64..6.0, -60.0f64..60.0).prop_map(|(x, y, z)| Acceleration::new(x, y, z))
+}
+
+fn arb_limits<const N: usize>() -> impl Strategy<Value = SVector<f64, N>> {
+    prop::collection::vec(0.5f64..5.0, N).prop_map(SVector::from_iterator)
+}
+
+/// The least peak by brute force: enumerate the basic solutions of the linear program
+/// `min t  s.t.  C f = a, |f_i| <= t l_i` (all but two wheels at +-t l_i).
+fn min_peak_oracle<const N: usize>(
+    c: &SMatrix<f64, 3, N>,
+    live: &[bool; N],
+    l: &SVector<f64, N>,
+    a: &Vector3<f64>,
+) -> f64 {
+    let idx: Vec<usize> = (0..N).filter(|&k| live[k]).collect();
+    let g = |k: usize| c.column(k) * l[k];
+    let mut best = f64::INFINITY;
+    for (p, &i) in idx.iter().enumerate() {
+        for &j in &idx[p + 1..] {
+            let rest: Vec<usize> = idx.iter().copied().filter(|&k| k != i && k != j).collect();
+            for signs in 0..(1u32 << rest.len()) {
+                let mut sum = Vector3::zeros();
+                for (b, &k) in rest.iter().enumerate() {
+                    sum += g(k) * if signs >> b & 1 == 1 { 1.0 } else { -1.0 };
+                }
+                let m = nalgebra::Matrix3::from_columns(&[sum, g(i), g(j)]);
+                if let Some(inv) = m.try_inverse() {
+                    let x = inv * a;
+                    let t = x[0];
+                    if t >= -1e-12 && x[1].abs() <= t + 1e-9 && x[2].abs() <= t + 1e-9 {
+                        best = best.min(t);
+                    }
+                }
+            }
+        }
+    }
+    best
+}
+
+fn check_allocation<const N: usize>(
+    robot: &Robot<f64, N>,
+    a: Acceleration<f64>,
+    l: SVector<f64, N>,
+    failed: Option<usize>,
+) -> Result<(), TestCaseError> {
+    let mut alloc = Allocator::new(robot);
+    let mut live = [true; N];
+    if let Some(k) = failed {
+        live[k] = false;
+        alloc.set_healthy(live);
+    }
+    let c = *alloc.allocation_matrix();
+    let mut c_h = *robot.force_coupling();
+    for k in 0..N {
+        if !live[k] {
+            c_h.column_mut(k).fill(0.0);
+        }
+    }
+    let av = a.to_vector();
+    let big = SVector::<f64, N>::repeat(1e9);
+    for mode in [AllocationMode::LeastEnergy, AllocationMode::LeastPeak] {
+        // Feasible: exact acceleration; failed motors exactly zero.
+        if alloc.is_omnidirectional() {
+            let r = alloc.allocate(&a, &big, mode);
+            prop_assert!(
+                (r.achieved.to_vector() - av).norm() <= 1e-8 * av.norm().max(1.0),
+                "{:?}: {} vs {}",
+                mode,
+                r.achieved.to_vector(),
+                av
+            );
+            prop_assert!((c_h * r.forces - av).norm() <= 1e-8 * av.norm().max(1.0));
+            prop_assert_eq!(r.scale, 1.0);
+        }
+        let r = alloc.allocate(&a, &l, mode);
+        for k in 0..N {
+            if !live[k] {
+                prop_assert_eq!(r.forces[k], 0.0);
+            }
+            // Limits are never exceeded.
+            prop_assert!(r.forces[k].abs() <= l[k] * (1.0 + 1e-12));
+        }
+        // Scaling keeps the direction: achieved = scale * wanted.
+        if alloc.is_omnidirectional() {
+            prop_assert!((r.achieved.to_vector() - av * r.scale).norm() <= 1e-8 * av.norm().max(1.0));
+        }
+    }
+    if alloc.is_omnidirectional() {
+        // Least energy is the least-norm solution: no kernel component.
+        let f = c * av;
+        let g = robot.layout().projector() * SVector::<f64, N>::from_fn(|i, _| (i as f64 + 1.0).sin());
+        let mut g_h = g;
+        if failed.is_none() {
+            prop_assert!(f.dot(&g_h).abs() <= 1e-9 * f.norm().max(1.0) * g_h.norm().max(1.0));
+        } else {
+            g_h = SVector::zeros();
+        }
+        prop_assert!((f + g_h).norm() >= f.norm() * (1.0 - 1e-12));
+        // Least peak is optimal (against the brute-force LP) and never worse than least energy.
+        let roomy = l * 1e6; // same weights as l, never binding
+        let lp = alloc.allocate(&a, &roomy, AllocationMode::LeastPeak);
+        let le = alloc.allocate(&a, &roomy, AllocationMode::LeastEnergy);
+        let peak = peak_ratio(&lp.forces, &l);
+        let oracle = min_peak_oracle(&c_h, &live, &l, &av);
+        prop_assert!((peak - oracle).abs() <= 1e-7 * oracle.max(1e-3), "least peak {} vs LP {}", peak, oracle);
+        prop_assert!(peak <= peak_ratio(&le.forces, &l) * (1.0 + 1e-9));
+        // At the limit, least peak delivers 1/oracle of the wanted acceleration (all of it if <= 1).
+        let at_limit = alloc.allocate(&a, &l, AllocationMode::LeastPeak);
+        prop_assert!((at_limit.scale - (1.0 / oracle).min(1.0)).abs() <= 1e-7);
+    }
+    Ok(())
+}
+
+macro_rules! allocation_properties {
+    ($($name:ident: $n:literal;)*) => {$(
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(96))]
+            #[test]
+            fn $name(robot in arb_robot::<$n>(), a in arb_acc(), l in arb_limits::<$n>(), failed in prop::option::of(0usize..$n)) {
+                check_allocation(&robot, a, l, failed)?;
+            }
+        }
+    )*};
+}
+
+allocation_properties! {
+    allocation_n4: 4;
+    allocation_n5: 5;
+    allocation_n6: 6;
+    allocation_n8: 8;
+}
+
+/// The paper's Section 11: with any one of the four motors failed the symmetric robot stays
+/// omnidirectional; without motor 1, forward, sideways and rotation use p, q, r.
+#[test]
+fn any_one_of_four_motors_failed() {
+    for deg in [20.0f64, 30.0, 45.0, 60.0] {
+        let phi = deg.to_radians();
+        let robot = Robot::with_alpha(Layout::symmetric4(phi, 0.08).unwrap(), 2.5, 0.5).unwrap();
+        for k in 0..4 {
+            let mut mask = [true; 4];
+            mask[k] = false;
+            let mut alloc = Allocator::new(&robot);
+            alloc.set_healthy(mask);
+            assert!(alloc.is_omnidirectional(), "phi {deg}, motor {k} failed");
+        }
+        let mut alloc = Allocator::new(&robot);
+        alloc.set_healthy([false, true, true, true]);
+        let big = SVector::<f64, 4>::repeat(1e9);
+        let f = |a: Acceleration<f64>| alloc.allocate(&a, &big, AllocationMode::LeastEnergy).forces;
+        let parallel = |x: SVector<f64, 4>, y: [f64; 4]| {
+            let y = SVector::<f64, 4>::from(y);
+            (x.normalize() - y.normalize()).norm() < 1e-9 || (x.normalize() + y.normalize()).norm() < 1e-9
+        };
+        // Paper frame forward = our +x; paper "sideways to the right" = our -y.
+        assert!(parallel(f(Acceleration::new(1.0, 0.0, 0.0)), [0.0, 0.0, -1.0, 1.0]));
+        assert!(parallel(f(Acceleration::new(0.0, -1.0, 0.0)), [0.0, -1.0, 1.0, 0.0]));
+        assert!(parallel(f(Acceleration::new(0.0, 0.0, 1.0)), [0.0, 1.0, 0.0, 1.0]));
+    }
+    // Two failed motors: degraded (not omnidirectional), the best least-squares effort.
+    let robot = Robot::with_alpha(Layout::symmetric4(0.5, 0.08).unwrap(), 2.5, 0.5).unwrap();
+    let mut alloc = Allocator::new(&robot);
+    alloc.set_healthy([false, true, false, true]);
+    assert!(!alloc.is_omnidirectional());
+    let r = alloc.allocate(&Acceleration::new(1.0, 0.0, 0.0), &SVector::repeat(1e9), AllocationMode::LeastEnergy);
+    assert_eq!((r.forces[0], r.forces[2]), (0.0, 0.0));
+    assert!(r.forces.iter().all(|f: &f64| f.is_finite()));
+}
+
+/// For the symmetric robot, least peak uses the kernel (1,-1,1,-1) to even out the wheels.
+#[test]
+fn least_peak_buys_acceleration() {
+    let robot = Robot::with_alpha(Layout::symmetric4(60f64.to_radians(), 0.08).unwrap(), 2.5, 0.5).unwrap();
+    let alloc = Allocator::new(&robot);
+    let l = SVector::<f64, 4>::repeat(2.0);
+    // Forward and turning at once loads the wheels unevenly under least energy.
+    let a = Acceleration::new(3.0, 0.0, 40.0);
+    let le = alloc.allocate(&a, &l, AllocationMode::LeastEnergy);
+    let lp = alloc.allocate(&a, &l, AllocationMode::LeastPeak);
+    assert!(lp.scale >= le.scale);
+    let (le_peak, lp_peak) = (le.peak, lp.peak);
+    assert!(lp_peak <= le_peak + 1e-12, "{lp_peak} > {le_peak}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+    /// Wheel-speed desaturation: never above the limit; uniform keeps the twist's direction;
+    /// rotation priority keeps omega whenever it fits alone.
+    #[test]
+    fn desaturation(vx in -5.0f64..5.0, vy in -5.0f64..5.0, om in -40.0f64..40.0, limit in 0.5f64..4.0) {
+        let layout = Layout::<f64, 4>::symmetric4(0.5, 0.08).unwrap();
+        let t = Twist::new(vx, vy, om);
+        for p in [Priority::Uniform, Priority::Rotation, Priority::Translation] {
+            let (out, k) = desaturate(&layout, &t, limit, p);
+            prop_assert!(layout.wheel_speeds(&out).amax() <= limit * (1.0 + 1e-12));
+            prop_assert!((0.0..=1.0).contains(&k));
+            if p == Priority::Uniform {
+                prop_assert!((out.to_vector() - t.to_vector() * k).norm() < 1e-12);
+            }
+        }
+        let rot_only = layout.wheel_speeds(&Twist::new(0.0, 0.0, om)).amax();
+        if rot_only <= limit {
+            let (out, _) = desaturate(&layout, &t, limit, Priority::Rotation);
+            prop_assert!((out.omega - om).abs() < 1e-12);
+        }
+    }
+
+    /// The limiter keeps the direction of the change, and its accelerations and jerks.
+    #[test]
+    fn limiter_keeps_direction(vx in -3.0f64..3.0, vy in -3.0f64..3.0, om in -20.0f64..20.0, jerk in prop::option::of(20.0f64..200.0)) {
+        let limits = MotionLimits::new(3.0, 30.0, jerk, 10.0, Priority::Uniform).unwrap();
+        let mut lim = TwistLimiter::new(limits);
+        let target = Twist::new(vx, vy, om);
+        let dt = 0.002;
+        let dir = target.to_vector().normalize();
+        let mut last_a = Vector3::zeros();
+        for _ in 0..5000 {
+            let (r, a) = lim.update(&target, dt);
+            let rv = r.to_vector();
+            // From rest the reference stays on the segment from zero to the target.
+            prop_assert!((rv - dir * rv.dot(&dir)).norm() <= 1e-9 * target.to_vector().norm().max(1.0));
+            let av = a.to_vector();
+            prop_assert!(av.xy().norm() <= 3.0 * (1.0 + 1e-9) && av.z.abs() <= 30.0 * (1.0 + 1e-9));
+            if let Some(j) = jerk {
+                let dj = (av - last_a) / dt;
+                // Allowed to end abruptly on arrival.
+                if (rv - target.to_vector()).norm() > 1e-9 {
+                    prop_assert!(dj.xy().norm() <= j * (1.0 + 1e-6) + 1e-6, "jerk {} > {}", dj.xy().norm(), j);
+                }
+            }
+            last_a = av;
+        }
+        prop_assert!((lim.reference().to_vector() - target.to_vector()).norm() < 1e-9);
+    }
+
+    /// The PID never exceeds its output limit, and its integral does not wind up.
+    #[test]
+    fn pid_limits_and_anti_windup(sp in -10.0f64..10.0, limit in 0.1f64..5.0) {
+        let cfg = PidConfig::new(2.0, 5.0, 0.1, 0.01, limit).unwrap();
+        let mut pid = Pid::<f64, 1>::new(cfg);
+        let m = nalgebra::Vector1::new(0.0);
+        for _ in 0..10_000 {
+            let out = pid.update(&nalgebra::Vector1::new(sp), &m, 0.001);
+            prop_assert!(out.x.abs() <= limit * (1.0 + 1e-12));
+        }
+        // After long saturation, reversing the error reverses the output at once.
+        let out = pid.update(&nalgebra::Vector1::new(-sp), &m, 0.001);
+        if sp.abs() * 2.0 > limit {
+            prop_assert!(out.x * sp <= 0.0, "wound up: {} for error {}", out.x, -sp);
+        }
+    }
+}
+
+/// Derivative on the measurement: a setpoint step gives no derivative kick.
+#[test]
+fn pid_no_derivative_kick() {
+    let cfg = PidConfig::new(0.0, 0.0, 1.0, 0.0, 1e6).unwrap();
+    let mut pid = Pid::<f64, 1>::new(cfg);
+    let m = nalgebra::Vector1::new(1.0);
+    pid.update(&nalgebra::Vector1::new(0.0), &m, 0.01);
+    let out = pid.update(&nalgebra::Vector1::new(100.0), &m, 0.01);
+    assert_eq!(out.x, 0.0);
+    let out = pid.update(&nalgebra::Vector1::new(100.0), &nalgebra::Vector1::new(1.1), 0.01);
+    assert!((out.x + 10.0).abs() < 1e-9, "kd * -(dm/dt) = -10, got {}", out.x);
+    assert!(PidConfig::new(-1.0, 0.0, 0.0, 0.0, 1.0).is_err());
+    assert!(PidConfig::new(1.0, f64::NAN, 0.0, 0.0, 1.0).is_err());
+}
+
+/// The motor feedforward: the voltage found gives back the force at that speed.
+#[test]
+fn motor_feedforward_inverts_the_motor() {
+    let m = DcMotor {
+        resistance: 0.942,
+        torque_constant: 0.036,
+        back_emf_constant: 0.036,
+        gear_ratio: 50.0 / 15.0,
+        efficiency: 0.9,
+        supply_voltage: 24.0,
+        current_limit: 10.0,
+        wheel_radius: 0.025,
+        ticks_per_wheel_revolution: 4096.0 * 50.0 / 15.0,
+        inverted: true,
+    }
+    .validate()
+    .unwrap();
+    for (f, s) in [(1.0f64, 0.0f64), (-3.0, 1.5), (5.0, -2.0)] {
+        let (v, sat) = m.voltage_for(f, s);
+        assert!(!sat);
+        let current = (v - m.back_emf(s)) / m.resistance;
+        let force = current * m.gear_ratio * m.torque_constant * m.efficiency / m.wheel_radius;
+        assert!((force - f).abs() < 1e-9);
+    }
+    let (v, sat) = m.voltage_for(1000.0, 0.0);
+    assert!(sat && v == 24.0);
+    assert_eq!(m.to_hardware(3.0), -3.0);
+    // One wheel revolution in 1 s is 2 pi r m/s, sign flipped by the polarity.
+    let ticks = m.ticks_per_wheel_revolution as i32;
+    assert!((m.wheel_speed_from_ticks(ticks, 1.0) + std::f64::consts::TAU * 0.025).abs() < 1e-3);
+    assert!(DcMotor { efficiency: 1.5, ..m }.validate().is_err());
+}
+
+proptest! {
+    /// Exact SE(2) integration: n small steps of a constant twist equal one big step.
+    #[test]
+    fn odometry_is_exact(vx in -2.0f64..2.0, vy in -2.0f64..2.0, om in -10.0f64..10.0, steps in 1usize..50) {
+        let t = Twist::new(vx, vy, om);
+        let mut a = Odometry::new(Pose::default(), 0.0);
+        let mut b = Odometry::new(Pose::default(), 0.0);
+        a.update(&t, 0.5, None);
+        for _ in 0..steps {
+            b.update(&t, 0.5 / steps as f64, None);
+        }
+        let (pa, pb) = (a.pose(), b.pose());
+        prop_assert!((pa.x - pb.x).abs() < 1e-9 && (pa.y - pb.y).abs() < 1e-9);
+        prop_assert!(wrap_angle(pa.heading - pb.heading).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn odometry_circle_and_frames() {
+    // A full circle of radius v/omega comes back to the start, through (0, 2 v/omega) half way.
+    let t = Twist::new(1.0, 0.0, 2.0);
+    let (dx, dy, dth) = se2_displacement(&t, std::f64::consts::PI / 2.0);
+    assert!(dx.abs() < 1e-12 && (dy - 1.0).abs() < 1e-12 && (dth - std::f64::consts::PI).abs() < 1e-12);
+    // Field-relative: heading +90 deg, "up the field" (+x world) is the robot's -y.
+    let b = field_to_body(&Twist::new(1.0, 0.0, 0.0), std::f64::consts::FRAC_PI_2);
+    assert!((b.vx).abs() < 1e-12 && (b.vy + 1.0).abs() < 1e-12);
+    // Turning about a point 0.1 m ahead: the centre moves sideways.
+    let c = about_point(&Twist::new(0.0f64, 0.0, 1.0), &Vector2::new(0.1, 0.0));
+    assert!((c.vy + 0.1).abs() < 1e-12 && c.vx.abs() < 1e-12);
+    // Gyro fusion pulls the heading to the gyro.
+    let mut o = Odometry::<f64>::new(Pose::default(), 1.0);
+    o.update(&Twist::new(0.0, 0.0, 1.0), 0.1, Some(0.3));
+    assert!((o.pose().heading - 0.3).abs() < 1e-12);
+    assert!((wrap_angle(3.5) - (3.5 - std::f64::consts::TAU)).abs() < 1e-12);
+}

@@ -1,0 +1,233 @@
+//! The controller against a simple rigid-body plant (ideal force actuators, no slip unless
+//! a test corrupts a measurement): the twist converges, translation and rotation stay
+//! decoupled, slip is flagged only when there is slip, bad input never reaches the motors.
+// Failed motors must get exactly zero: exact float comparisons are the point here.
+#![allow(clippy::float_cmp)]
+
+use nalgebra::{SVector, Vector2};
+use omni_core::presets::{small_size_controller, small_size_robot};
+use omni_core::{Command, ControlMode, Controller, Faults, Measurements, Robot, Twist};
+
+/// World-frame rigid body driven by wheel forces.
+struct Plant {
+    robot: Robot<f64, 4>,
+    heading: f64,
+    velocity: Vector2<f64>, // world frame
+    omega: f64,
+}
+
+impl Plant {
+    fn new(robot: Robot<f64, 4>) -> Self {
+        Self { robot, heading: 0.0, velocity: Vector2::zeros(), omega: 0.0 }
+    }
+    fn body_twist(&self) -> Twist<f64> {
+        let (s, c) = self.heading.sin_cos();
+        let v = self.velocity;
+        Twist::new(c * v.x + s * v.y, -s * v.x + c * v.y, self.omega)
+    }
+    fn wheel_speeds(&self) -> SVector<f64, 4> {
+        self.robot.layout().wheel_speeds(&self.body_twist())
+    }
+    fn advance(&mut self, forces: &SVector<f64, 4>, dt: f64) {
+        let sub = 20;
+        let h = dt / sub as f64;
+        for _ in 0..sub {
+            let a = self.robot.accelerations(forces); // F/m in the body frame
+            let (s, c) = self.heading.sin_cos();
+            self.velocity += Vector2::new(c * a.ax - s * a.ay, s * a.ax + c * a.ay) * h;
+            self.omega += a.omega_dot * h;
+            self.heading += self.omega * h;
+        }
+    }
+}
+
+fn setup(mode: ControlMode) -> (Controller<f64, 4>, Plant) {
+    let robot = small_size_robot::<f64>().unwrap();
+    let mut cfg = small_size_controller(&robot).unwrap();
+    cfg.mode = mode;
+    cfg.command_timeout = 10.0;
+    (Controller::new(robot.clone(), cfg).unwrap(), Plant::new(robot))
+}
+
+const DT: f64 = 0.001;
+
+fn run(
+    ctl: &mut Controller<f64, 4>,
+    plant: &mut Plant,
+    cmd: Twist<f64>,
+    seconds: f64,
+    mut corrupt: impl FnMut(&mut SVector<f64, 4>),
+    mut each: impl FnMut(&omni_core::Output<f64, 4>, &Plant),
+) {
+    let steps = (seconds / DT).round() as usize;
+    for k in 0..steps {
+        let mut m = plant.wheel_speeds();
+        corrupt(&mut m);
+        let out =
+            ctl.step((k == 0).then(|| Command::body(cmd)), &Measurements { wheel_speeds: m, gyro_heading: None }, DT);
+        plant.advance(&out.forces, DT);
+        each(&out, plant);
+    }
+}
+
+#[test]
+fn twist_converges_in_both_modes() {
+    for mode in [ControlMode::Decoupled, ControlMode::PerWheel] {
+        let (mut ctl, mut plant) = setup(mode);
+        let cmd = Twist::new(1.0, 0.5, 2.0);
+        let mut slip_seen = false;
+        run(&mut ctl, &mut plant, cmd, 2.0, |_| {}, |o, _| slip_seen |= o.status.slip.slipping);
+        let got = plant.body_twist();
+        assert!((got.to_vector() - cmd.to_vector()).norm() < 0.01, "{mode:?}: {got:?}");
+        assert!(!slip_seen, "{mode:?}: no slip on a clean run");
+    }
+}
+
+#[test]
+fn translation_and_rotation_are_decoupled() {
+    let (mut ctl, mut plant) = setup(ControlMode::Decoupled);
+    run(&mut ctl, &mut plant, Twist::new(1.0, 0.0, 0.0), 1.5, |_| {}, |_, _| {});
+    // Now start turning at 2 rad/s (within traction: the turning term needs 2 m/s^2
+    // sideways): the body-frame translation must not move.
+    let mut worst: f64 = 0.0;
+    run(
+        &mut ctl,
+        &mut plant,
+        Twist::new(1.0, 0.0, 2.0),
+        1.0,
+        |_| {},
+        |o, p| {
+            assert!(!o.status.faults.contains(Faults::TRACTION_LIMITED));
+            let t = p.body_twist();
+            worst = worst.max((t.vx - 1.0).abs()).max(t.vy.abs());
+        },
+    );
+    assert!(worst < 0.02, "translation disturbed by {worst} m/s while the rotation changed");
+    assert!((plant.body_twist().omega - 2.0).abs() < 0.01);
+    // And a translation step leaves the rotation alone.
+    let mut worst_w: f64 = 0.0;
+    run(
+        &mut ctl,
+        &mut plant,
+        Twist::new(0.2, 0.3, 2.0),
+        1.0,
+        |_| {},
+        |_, p| {
+            worst_w = worst_w.max((p.body_twist().omega - 2.0).abs());
+        },
+    );
+    assert!(worst_w < 0.05, "rotation disturbed by {worst_w} rad/s");
+}
+
+#[test]
+fn slip_flagged_only_when_a_wheel_slips() {
+    let (mut ctl, mut plant) = setup(ControlMode::Decoupled);
+    run(&mut ctl, &mut plant, Twist::new(1.0, 0.0, 0.0), 1.0, |_| {}, |o, _| assert!(!o.status.slip.slipping));
+    // Wheel 2 now reads 0.3 m/s too fast (spinning on the floor).
+    let mut flagged = 0;
+    run(
+        &mut ctl,
+        &mut plant,
+        Twist::new(1.0, 0.0, 0.0),
+        0.1,
+        |m| m[1] += 0.3,
+        |o, _| flagged += o.status.slip.slipping as usize,
+    );
+    assert!(flagged >= 90, "slip flagged in {flagged} of 100 samples");
+    // Clean again: the flag falls.
+    let mut last = true;
+    run(&mut ctl, &mut plant, Twist::new(1.0, 0.0, 0.0), 0.1, |_| {}, |o, _| last = o.status.slip.slipping);
+    assert!(!last);
+}
+
+#[test]
+fn invalid_samples_never_reach_the_motors() {
+    let (mut ctl, mut plant) = setup(ControlMode::Decoupled);
+    run(&mut ctl, &mut plant, Twist::new(1.0, 0.0, 1.0), 0.3, |_| {}, |_, _| {});
+    let m = plant.wheel_speeds();
+    for (bad, dt) in [(f64::NAN, DT), (f64::INFINITY, DT), (0.0, 0.0), (0.0, -1.0), (0.0, f64::NAN)] {
+        let mut mm = m;
+        mm[2] += bad;
+        let out = ctl.step(None, &Measurements { wheel_speeds: mm, gyro_heading: None }, dt);
+        assert!(out.brake && out.status.faults.contains(Faults::INVALID_SAMPLE));
+        assert!(out.forces.iter().chain(out.voltages.iter()).all(|x| *x == 0.0));
+    }
+    let out = ctl.step(None, &Measurements { wheel_speeds: m, gyro_heading: Some(f64::NAN) }, DT);
+    assert!(out.brake);
+    // A NaN command is ignored; the old one stays.
+    let nan_cmd = Command::body(Twist::new(f64::NAN, 0.0, 0.0));
+    let out = ctl.step(Some(nan_cmd), &Measurements { wheel_speeds: m, gyro_heading: None }, DT);
+    assert!(out.status.faults.contains(Faults::INVALID_COMMAND) && !out.brake);
+    assert!(out.voltages.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn stale_command_brings_a_controlled_stop() {
+    let robot = small_size_robot::<f64>().unwrap();
+    let cfg = small_size_controller(&robot).unwrap(); // 100 ms timeout
+    let mut ctl = Controller::new(robot.clone(), cfg).unwrap();
+    let mut plant = Plant::new(robot);
+    let mut timed_out = false;
+    let mut peak_decel: f64 = 0.0;
+    let mut last = 0.0;
+    run(
+        &mut ctl,
+        &mut plant,
+        Twist::new(1.5, 0.0, 0.0),
+        1.5,
+        |_| {},
+        |o, p| {
+            timed_out |= o.status.faults.contains(Faults::COMMAND_TIMEOUT);
+            let v = p.body_twist().vx;
+            peak_decel = peak_decel.max((last - v) / DT);
+            last = v;
+        },
+    );
+    assert!(timed_out);
+    assert!(plant.body_twist().to_vector().norm() < 1e-3, "stopped: {:?}", plant.body_twist());
+    assert!(peak_decel < 4.0 * 1.2, "controlled: deceleration {peak_decel} m/s^2 near the 4 m/s^2 limit");
+}
+
+#[test]
+fn drives_on_without_motor_1() {
+    let (mut ctl, mut plant) = setup(ControlMode::Decoupled);
+    assert!(ctl.set_healthy([false, true, true, true]));
+    let cmd = Twist::new(0.8, -0.4, 1.0);
+    run(
+        &mut ctl,
+        &mut plant,
+        cmd,
+        2.0,
+        |_| {},
+        |o, _| {
+            assert_eq!(o.forces[0], 0.0);
+            assert_eq!(o.voltages[0], 0.0);
+            assert!(o.status.omnidirectional);
+        },
+    );
+    assert!((plant.body_twist().to_vector() - cmd.to_vector()).norm() < 0.01);
+    // Two motors gone: degraded, and said so.
+    assert!(!ctl.set_healthy([false, true, false, true]));
+    let out = ctl.step(
+        Some(Command::body(cmd)),
+        &Measurements { wheel_speeds: plant.wheel_speeds(), gyro_heading: None },
+        DT,
+    );
+    assert!(out.status.faults.contains(Faults::DEGRADED) && !out.status.omnidirectional);
+}
+
+#[test]
+fn field_relative_command() {
+    let (mut ctl, mut plant) = setup(ControlMode::Decoupled);
+    // Drive "up the field" (world +x) while spinning: the world velocity stays on +x.
+    let steps = 3000;
+    for k in 0..steps {
+        let cmd = Command::field(Twist::new(0.5, 0.0, 2.0));
+        let m = Measurements { wheel_speeds: plant.wheel_speeds(), gyro_heading: None };
+        let out = ctl.step((k % 10 == 0).then_some(cmd), &m, DT);
+        plant.advance(&out.forces, DT);
+    }
+    assert!((plant.velocity - Vector2::new(0.5, 0.0)).norm() < 0.02, "world velocity {:?}", plant.velocity);
+    let pose = ctl.pose();
+    assert!((omni_core::odometry::wrap_angle(pose.heading - plant.heading)).abs() < 1e-2);
+}
