@@ -1,15 +1,21 @@
 //! omni-core on a Cortex-M4F: wheel speeds, the twist back, and the slip residual for the
-//! paper's symmetric robot, in f32 (the FPU's precision) and f64 (soft float). Every result
-//! is checked; the program exits through semihosting with status 0 only when all are right.
+//! paper's symmetric robot, in f32 (the FPU's precision) and f64 (soft float); then the full
+//! control step in f32 closing the loop around a small rigid-body plant, timed in
+//! instructions with SysTick under `qemu-system-arm -icount shift=0` (deterministic).
+//! Every result is checked; the program exits through semihosting with status 0 only when
+//! all are right.
 #![no_std]
 #![no_main]
 
 use core::panic::PanicInfo;
 
+use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use omni_core::nalgebra::{RealField, Vector4};
-use omni_core::{Acceleration, Layout, Robot, Twist};
+use omni_core::presets::{small_size_controller, small_size_robot};
+use omni_core::{Acceleration, Command, Controller, Faults, Layout, Measurements, Robot, Twist};
 
 /// Runs the checks in scalar `T`; returns the number of failed checks.
 fn check<T: RealField + Copy>(name: &str, tol: f64) -> u32 {
@@ -75,10 +81,100 @@ fn check<T: RealField + Copy>(name: &str, tol: f64) -> u32 {
     failures
 }
 
+/// SysTick counts down from 2^24 - 1; the ticks elapsed between two readings.
+fn elapsed(start: u32, end: u32) -> u32 {
+    start.wrapping_sub(end) & 0x00FF_FFFF
+}
+
+/// Instructions per SysTick tick, measured on a loop of known length (2 instructions per
+/// iteration: `subs` and `bne`), so the result does not depend on QEMU's clock settings.
+fn instructions_per_tick() -> f32 {
+    const LOOPS: u32 = 200_000;
+    let start = SYST::get_current();
+    // SAFETY: a register-only countdown loop; touches no memory.
+    unsafe {
+        core::arch::asm!("1:", "subs {0}, {0}, #1", "bne 1b", inout(reg) LOOPS => _, options(nomem, nostack));
+    }
+    let ticks = elapsed(start, SYST::get_current());
+    (2 * LOOPS) as f32 / ticks as f32
+}
+
+/// Runs the control step at 1 kHz for 1.5 s against an ideal rigid-body plant, checks that
+/// the twist reached the command, and returns the mean SysTick ticks per step.
+fn control_loop() -> Result<f32, &'static str> {
+    let robot = small_size_robot::<f32>().map_err(|_| "robot")?;
+    let config = small_size_controller(&robot).map_err(|_| "config")?;
+    let mut controller = Controller::new(robot.clone(), config).map_err(|_| "controller")?;
+    let command = Twist::new(1.0f32, 0.5, 2.0);
+    let dt = 0.001f32;
+    let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+    let mut ticks: u32 = 0;
+    let steps = 1500;
+    for k in 0..steps {
+        let (s, c) = (libm_sin(heading), libm_cos(heading));
+        let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
+        let m = Measurements { wheel_speeds: robot.layout().wheel_speeds(&body), gyro_heading: None };
+        let cmd = (k % 20 == 0).then(|| Command::body(command));
+        let t0 = SYST::get_current();
+        let out = controller.step(core::hint::black_box(cmd), core::hint::black_box(&m), dt);
+        ticks += elapsed(t0, SYST::get_current());
+        let out = core::hint::black_box(out);
+        let bad = Faults::INVALID_SAMPLE | Faults::NON_FINITE_OUTPUT | Faults::COMMAND_TIMEOUT;
+        if out.brake || out.status.faults.bits() & bad.bits() != 0 {
+            return Err("unexpected fault");
+        }
+        let a = robot.accelerations(&out.forces);
+        vx += (c * a.ax - s * a.ay) * dt;
+        vy += (s * a.ax + c * a.ay) * dt;
+        omega += a.omega_dot * dt;
+        heading += omega * dt;
+    }
+    let (s, c) = (libm_sin(heading), libm_cos(heading));
+    let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
+    let err = (body.to_vector() - command.to_vector()).norm();
+    hprintln!("control loop: twist after 1.5 s ({} {} {}), error {}", body.vx, body.vy, body.omega, err);
+    if err > 0.02 {
+        return Err("the twist did not converge to the command");
+    }
+    Ok(ticks as f32 / steps as f32)
+}
+
+fn libm_sin(x: f32) -> f32 {
+    <f32 as omni_core::nalgebra::ComplexField>::sin(x)
+}
+
+fn libm_cos(x: f32) -> f32 {
+    <f32 as omni_core::nalgebra::ComplexField>::cos(x)
+}
+
 #[entry]
 fn main() -> ! {
     hprintln!("omni-core on Cortex-M4F (qemu mps2-an386): symmetric robot, phi = 30 deg, R = 0.08 m");
-    let failures = check::<f32>("f32", 1e-5) + check::<f64>("f64", 1e-12);
+    let mut failures = check::<f32>("f32", 1e-5) + check::<f64>("f64", 1e-12);
+    if let Some(mut p) = cortex_m::Peripherals::take() {
+        p.SYST.set_clock_source(SystClkSource::Core);
+        p.SYST.set_reload(0x00FF_FFFF);
+        p.SYST.clear_current();
+        p.SYST.enable_counter();
+        let per_tick = instructions_per_tick();
+        // The cost of reading SysTick twice, to subtract from every timed step.
+        let t0 = SYST::get_current();
+        let overhead = elapsed(t0, SYST::get_current()) as f32;
+        match control_loop() {
+            Ok(ticks) => hprintln!(
+                "control step (f32, N = 4, decoupled, least energy): {} instructions per step ({} instructions per SysTick tick); Controller<f32, 4> is {} bytes",
+                ((ticks - overhead) * per_tick) as u32,
+                per_tick,
+                core::mem::size_of::<Controller<f32, 4>>()
+            ),
+            Err(e) => {
+                hprintln!("  FAIL control loop: {}", e);
+                failures += 1;
+            }
+        }
+    } else {
+        failures += 1;
+    }
     if failures == 0 {
         hprintln!("all checks passed");
         debug::exit(debug::EXIT_SUCCESS);

@@ -28,6 +28,7 @@ use crate::motor::DcMotor;
 use crate::odometry::{Odometry, Pose, about_point, field_to_body};
 use crate::pid::{Pid, PidConfig};
 use crate::slip::{SlipConfig, SlipMonitor, SlipStatus};
+use crate::traction::traction_limits;
 
 /// Which velocity controller runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -190,6 +191,9 @@ pub struct ControllerConfig<T: RealField + Copy, const N: usize> {
     pub limits: MotionLimits<T>,
     /// Per-wheel traction limits, N (`mu N_i`; see [`crate::traction::traction_limits`]).
     pub traction_limits: SVector<T, N>,
+    /// When given, the traction limits follow the load transfer of the last allocated
+    /// acceleration instead (`mu N_i(a)`; a lifted wheel keeps a tenth of the mean limit).
+    pub load_transfer: Option<LoadTransfer<T>>,
     /// How forces are allocated.
     pub allocation: AllocationMode,
     /// The drives, in wheel order.
@@ -200,6 +204,17 @@ pub struct ControllerConfig<T: RealField + Copy, const N: usize> {
     pub command_timeout: T,
     /// Weight of the gyro heading in the odometry, `[0, 1]`.
     pub gyro_weight: T,
+}
+
+/// The data for traction limits that follow the load transfer (Section 8: acceleration
+/// lifts wheels or lightens them).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct LoadTransfer<T> {
+    /// Friction coefficient wheel-floor.
+    pub mu: T,
+    /// Height of the centre of mass above the floor, m.
+    pub com_height: T,
 }
 
 /// The control loop state. `step` allocates nothing and never panics.
@@ -220,6 +235,8 @@ pub struct Controller<T: RealField + Copy, const N: usize> {
     translation_out: Vector2<T>,
     rotation_out: T,
     estimate: Twist<T>,
+    /// The acceleration the last step allocated (for the load-transfer estimate).
+    last_acceleration: Acceleration<T>,
 }
 
 impl<T: RealField + Copy, const N: usize> Controller<T, N> {
@@ -232,6 +249,10 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
         }
         for m in config.motors {
             m.validate()?;
+        }
+        if let Some(lt) = config.load_transfer {
+            positive(lt.mu, "mu")?;
+            finite(lt.com_height, "com_height")?;
         }
         if config.translation_every == 0 || config.rotation_every == 0 {
             return Err(Error::NonPositive { what: "loop period in ticks" });
@@ -251,6 +272,7 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
             translation_out: Vector2::zeros(),
             rotation_out: T::zero(),
             estimate: Twist::zero(),
+            last_acceleration: Acceleration::zero(),
             robot,
             config,
         })
@@ -328,7 +350,19 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
 
         // Traction limits: the configured ones, derated while slipping, and the current limits.
         let derate = if slip.slipping { self.config.slip.traction_derate } else { T::one() };
-        let mut traction = self.config.traction_limits * derate;
+        let base = match self.config.load_transfer {
+            Some(lt) => {
+                let r = &self.robot;
+                traction_limits(layout, r.mass(), lt.com_height, lt.mu, &self.last_acceleration)
+                    .unwrap_or(self.config.traction_limits)
+            }
+            None => self.config.traction_limits,
+        };
+        // A lifted wheel keeps a tenth of the mean configured limit, so that the allocation
+        // steers around it instead of dividing by zero.
+        let floor = self.config.traction_limits.mean() * nalgebra::convert::<f64, T>(0.1);
+        let base = base.map(|l| l.max(floor));
+        let mut traction = base * derate;
         for (l, m) in traction.iter_mut().zip(self.config.motors.iter()) {
             *l = l.min(m.force_limit());
         }
@@ -357,6 +391,7 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
                     feedforward.omega_dot + self.rotation_out,
                 );
                 let a = self.allocator.allocate(&wanted, &traction, self.config.allocation);
+                self.last_acceleration = a.achieved;
                 (a.forces, a.scale)
             }
             ControlMode::PerWheel => {

@@ -75,6 +75,7 @@ pub fn small_size_controller<T: RealField + Copy>(robot: &Robot<T, 4>) -> Result
         rotation_every: 1,
         limits: MotionLimits::new(c(4.0), c(60.0), None, c(4.0), Priority::Uniform)?,
         traction_limits: traction,
+        load_transfer: None,
         allocation: AllocationMode::LeastEnergy,
         motors: [ec45_flat(); 4],
         slip: SlipConfig::default(),

@@ -36,25 +36,29 @@ pub fn normal_loads<T: RealField + Copy, const N: usize>(
     let g: T = nalgebra::convert(GRAVITY);
     let rhs = Vector3::new(mass * g, -mass * h * acceleration.ax, -mass * h * acceleration.ay);
     let mut on_floor = [true; N];
-    let mut loads = solve_loads(layout, &on_floor, &rhs).ok_or(Error::RankDeficient)?;
+    let all = [true; 3];
+    let mut loads = solve_loads(layout, &on_floor, all, &rhs).ok_or(Error::RankDeficient)?;
     if loads.iter().any(|n| *n < T::zero()) {
         for (keep, n) in on_floor.iter_mut().zip(loads.iter()) {
             *keep = *n >= T::zero();
         }
-        // The remaining wheels carry the weight; the moments they cannot balance tip the robot.
-        let tipped = Vector3::new(rhs.x, T::zero(), T::zero());
-        loads = solve_loads(layout, &on_floor, &rhs)
-            .or_else(|| solve_loads(layout, &on_floor, &tipped))
+        // The wheels left carry the weight first; the moments they cannot balance tip the
+        // robot (it pivots on them), so those balances are dropped in turn.
+        loads = [all, [true, false, true], [true, true, false], [true, false, false]]
+            .into_iter()
+            .find_map(|rows| solve_loads(layout, &on_floor, rows, &rhs))
             .unwrap_or_else(SVector::zeros);
         loads.iter_mut().for_each(|n| *n = n.max(T::zero()));
     }
     Ok(loads)
 }
 
-/// Least-norm loads on the wheels in `on_floor` meeting `[1; x; y] N = rhs`.
+/// Least-norm loads on the wheels in `on_floor` meeting the selected `rows` of
+/// `[1; x; y] N = rhs` (weight, pitch, roll); `None` when they cannot all be met.
 fn solve_loads<T: RealField + Copy, const N: usize>(
     layout: &Layout<T, N>,
     on_floor: &[bool; N],
+    rows: [bool; 3],
     rhs: &Vector3<T>,
 ) -> Option<SVector<T, N>> {
     let mut b = nalgebra::SMatrix::<T, 3, N>::zeros();
@@ -63,8 +67,24 @@ fn solve_loads<T: RealField + Copy, const N: usize>(
             col.copy_from(&Vector3::new(T::one(), w.position.x, w.position.y));
         }
     }
-    let gram: Matrix3<T> = b * b.transpose();
-    gram.try_inverse().map(|inv| b.transpose() * (inv * rhs))
+    let mut gram: Matrix3<T> = b * b.transpose();
+    let mut r = *rhs;
+    for (k, used) in rows.iter().enumerate() {
+        if !used {
+            // Drop the row: identity on its multiplier, which then solves to zero.
+            b.row_mut(k).fill(T::zero());
+            gram.row_mut(k).fill(T::zero());
+            gram.column_mut(k).fill(T::zero());
+            if let (Some(g), Some(rk)) = (gram.get_mut((k, k)), r.get_mut(k)) {
+                *g = T::one();
+                *rk = T::zero();
+            }
+        }
+    }
+    let scale = gram.amax();
+    let lambda =
+        gram.try_inverse().filter(|_| gram.determinant().abs() > scale * scale * scale * nalgebra::convert(1e-12))? * r;
+    Some(b.transpose() * lambda)
 }
 
 /// Traction limits `mu N_i` (N) for the loads of [`normal_loads`].

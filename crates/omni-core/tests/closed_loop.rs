@@ -231,3 +231,89 @@ fn field_relative_command() {
     let pose = ctl.pose();
     assert!((omni_core::odometry::wrap_angle(pose.heading - plant.heading)).abs() < 1e-2);
 }
+
+/// With six wheels the monitor names the slipping wheel and estimates without it.
+#[test]
+fn six_wheels_isolate_the_slipping_wheel() {
+    use omni_core::{Layout, SlipConfig, SlipMonitor};
+    let layout = Layout::<f64, 6>::regular(0.1, 0.2).unwrap();
+    let truth = Twist::new(0.7, -0.2, 1.5);
+    for k in 0..6 {
+        let mut mon = SlipMonitor::new(&layout, SlipConfig::default());
+        let mut m = layout.wheel_speeds(&truth);
+        m[k] += 0.4;
+        let mut last = None;
+        for _ in 0..5 {
+            last = Some(mon.update(&layout, &m));
+        }
+        let (status, estimate) = last.unwrap();
+        assert!(status.slipping);
+        assert_eq!(status.wheel, Some(k));
+        assert!((estimate.to_vector() - truth.to_vector()).norm() < 1e-12, "estimate without wheel {k}");
+        // The plain least-squares estimate is pulled off by the slip.
+        assert!((layout.twist(&m).to_vector() - truth.to_vector()).norm() > 0.05);
+    }
+    // Four wheels: flagged, but the residual space is one-dimensional: no wheel named.
+    let layout = Layout::<f64, 4>::symmetric4(0.5, 0.08).unwrap();
+    let mut mon = SlipMonitor::new(&layout, SlipConfig::default());
+    let mut m = layout.wheel_speeds(&truth);
+    m[0] += 0.4;
+    let mut status = None;
+    for _ in 0..5 {
+        status = Some(mon.update(&layout, &m).0);
+    }
+    assert!(status.unwrap().slipping && status.unwrap().wheel.is_none());
+    // Quantisation-sized noise at standstill stays under the noise floor.
+    let mut mon = SlipMonitor::new(&layout, SlipConfig::default());
+    let noise = SVector::<f64, 4>::new(0.002, -0.001, 0.0, 0.0015);
+    for _ in 0..100 {
+        assert!(!mon.update(&layout, &noise).0.slipping);
+    }
+}
+
+/// Traction control: while slip lasts the traction limits drop by the derate factor.
+#[test]
+fn traction_limits_drop_on_slip() {
+    let robot = small_size_robot::<f64>().unwrap();
+    let mut cfg = small_size_controller(&robot).unwrap();
+    cfg.command_timeout = 10.0;
+    let mut ctl = Controller::new(robot.clone(), cfg).unwrap();
+    // The robot is held still while commanded to 3 m/s: the loops saturate at the traction limit.
+    let held = Measurements { wheel_speeds: SVector::<f64, 4>::zeros(), gyro_heading: None };
+    let mut out = ctl.step(Some(Command::body(Twist::new(3.0, 0.0, 0.0))), &held, DT);
+    for _ in 0..200 {
+        out = ctl.step(None, &held, DT);
+    }
+    let limit = cfg.traction_limits[0];
+    assert!(out.status.faults.contains(Faults::TRACTION_LIMITED) && !out.status.slip.slipping);
+    assert!((out.forces.amax() - limit).abs() < 1e-9, "at the limit: {} vs {limit}", out.forces.amax());
+    // Now wheel 1 spins (0.5 m/s it cannot have): after the debounce the limits are derated.
+    let spinning = Measurements { wheel_speeds: SVector::<f64, 4>::new(0.5, 0.0, 0.0, 0.0), gyro_heading: None };
+    for _ in 0..5 {
+        out = ctl.step(None, &spinning, DT);
+    }
+    assert!(out.status.slip.slipping);
+    let derated = limit * cfg.slip.traction_derate;
+    assert!((out.forces.amax() - derated).abs() < 1e-9, "derated on slip: {} vs {derated}", out.forces.amax());
+}
+
+/// The load-transfer estimate: weight shared, forward acceleration loads the rear wheels,
+/// and enough of it lifts the front ones.
+#[test]
+fn load_transfer() {
+    use omni_core::traction::{GRAVITY, normal_loads};
+    let robot = small_size_robot::<f64>().unwrap();
+    let l = robot.layout();
+    let still = normal_loads(l, 2.5, 0.04, &omni_core::Acceleration::zero()).unwrap();
+    assert!((still.sum() - 2.5 * GRAVITY).abs() < 1e-9);
+    assert!(still.iter().all(|n| (n - 2.5 * GRAVITY / 4.0).abs() < 1e-9));
+    let fwd = normal_loads(l, 2.5, 0.04, &omni_core::Acceleration::new(3.0, 0.0, 0.0)).unwrap();
+    assert!((fwd.sum() - 2.5 * GRAVITY).abs() < 1e-9);
+    assert!(fwd[2] > still[2] && fwd[3] > still[3] && fwd[0] < still[0] && fwd[1] < still[1]);
+    // Pitch moment balance: sum N_i x_i = -m h ax.
+    let moment: f64 = fwd.iter().zip(l.wheels()).map(|(n, w)| n * w.position.x).sum();
+    assert!((moment + 2.5 * 0.04 * 3.0).abs() < 1e-9);
+    let hard = normal_loads(l, 2.5, 0.04, &omni_core::Acceleration::new(30.0, 0.0, 0.0)).unwrap();
+    assert!(hard[0] == 0.0 && hard[1] == 0.0, "front wheels lift: {hard:?}");
+    assert!((hard.sum() - 2.5 * GRAVITY).abs() < 1e-9);
+}
