@@ -5,7 +5,8 @@
 //! Run: `cargo run --release --example paper_matrices`
 
 use omni::nalgebra::{SMatrix, Vector4};
-use omni::{Acceleration, Layout, Robot, Twist};
+use omni::traction::traction_limits;
+use omni::{Acceleration, AllocationMode, Allocator, Layout, Robot, Twist};
 
 fn show<const R: usize, const C: usize>(title: &str, m: &SMatrix<f64, R, C>) {
     println!("{title}");
@@ -53,6 +54,22 @@ fn main() -> Result<(), omni::Error> {
             layout.effective_motors(h)?,
             100.0 * layout.roller_share(h)?,
             layout.top_speed(h, 3.0)?
+        );
+    }
+
+    // Traction limit (Section 7): mu N_i per wheel, 0.8 * 2.5 kg * g / 4 = 4.9 N.
+    let limits = traction_limits(&layout, 2.5, 0.04, 0.8, &Acceleration::zero())?;
+    let alloc = Allocator::new(&robot);
+    println!("\nlargest acceleration before a wheel slips (mu = 0.8), while turning at 20 rad/s^2:");
+    println!("heading  least energy  least peak");
+    for deg in [0.0f64, 30.0, 60.0, 90.0] {
+        let h = deg.to_radians();
+        let wanted = Acceleration::new(100.0 * h.cos(), 100.0 * h.sin(), 2000.0);
+        let at = |mode| 100.0 * alloc.allocate(&wanted, &limits, mode).scale;
+        println!(
+            "{deg:>5.0} deg {:>9.2} m/s^2 {:>8.2} m/s^2",
+            at(AllocationMode::LeastEnergy),
+            at(AllocationMode::LeastPeak)
         );
     }
     Ok(())
