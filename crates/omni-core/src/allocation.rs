@@ -22,6 +22,7 @@ use crate::pinv;
 /// How forces are chosen among all that give the wanted acceleration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum AllocationMode {
     /// Least-norm forces `C+ a` (least copper loss).
     #[default]

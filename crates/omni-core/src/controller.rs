@@ -33,6 +33,7 @@ use crate::traction::traction_limits;
 /// Which velocity controller runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum ControlMode {
     /// The paper's Section 5: a translation PID and a rotation PID on the estimated twist,
     /// their accelerations turned into wheel forces through `C+`.
@@ -45,6 +46,7 @@ pub enum ControlMode {
 /// The frame a commanded twist is given in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Frame {
     /// The robot's body frame.
     #[default]
@@ -296,6 +298,11 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
         self.allocator.is_omnidirectional()
     }
 
+    /// The healthy-motor mask in use.
+    pub fn healthy(&self) -> &[bool; N] {
+        self.allocator.healthy()
+    }
+
     /// Moves the odometry to `pose`.
     pub fn reset_pose(&mut self, pose: Pose<T>) {
         self.odometry.reset(pose);
@@ -329,7 +336,7 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
 
         // Estimate.
         let layout = self.robot.layout();
-        let (slip, estimate) = self.slip.update(layout, &measurements.wheel_speeds);
+        let (slip, estimate) = self.slip.update(layout, &measurements.wheel_speeds, dt);
         self.estimate = estimate;
 
         // Target twist in the body frame; a stale command means a controlled stop.

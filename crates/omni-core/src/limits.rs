@@ -13,6 +13,7 @@ use crate::motion::{Acceleration, Twist};
 /// What gives way first when a twist needs more wheel speed than the wheels have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Priority {
     /// Scale the whole twist (translation and rotation together): the path's curvature is kept.
     #[default]

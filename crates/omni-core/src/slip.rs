@@ -29,6 +29,10 @@ pub struct SlipConfig<T> {
     pub debounce_off: u16,
     /// Factor (0..1] applied to the traction limits while slip lasts (traction control).
     pub traction_derate: T,
+    /// Time constant (s) of the first-order filter on the residual. Encoder quantisation
+    /// errors of successive speed samples cancel (they come from differenced counts), so a
+    /// few milliseconds remove most of them at a latency of the same order; 0 disables it.
+    pub residual_filter: T,
 }
 
 impl<T: RealField + Copy> SlipConfig<T> {
@@ -39,25 +43,31 @@ impl<T: RealField + Copy> SlipConfig<T> {
         debounce_on: u16,
         debounce_off: u16,
         traction_derate: T,
+        residual_filter: T,
     ) -> Result<Self, Error> {
         positive(noise_floor, "noise_floor")?;
         positive(threshold, "threshold")?;
         if positive(traction_derate, "traction_derate")? > T::one() {
             return Err(Error::NonPositive { what: "1 - traction_derate" });
         }
-        Ok(Self { noise_floor, threshold, debounce_on, debounce_off, traction_derate })
+        if finite(residual_filter, "residual_filter")? < T::zero() {
+            return Err(Error::NonPositive { what: "residual_filter" });
+        }
+        Ok(Self { noise_floor, threshold, debounce_on, debounce_off, traction_derate, residual_filter })
     }
 }
 
 impl<T: RealField + Copy> Default for SlipConfig<T> {
-    /// 5 cm/s floor, 8 % threshold, 3 samples on, 10 off, traction limits at 80 % on slip.
+    /// 10 cm/s floor, 8 % threshold, 3 samples on, 10 off, traction limits at 80 % on slip,
+    /// 3 ms residual filter.
     fn default() -> Self {
         Self {
-            noise_floor: nalgebra::convert(0.05),
+            noise_floor: nalgebra::convert(0.1),
             threshold: nalgebra::convert(0.08),
             debounce_on: 3,
             debounce_off: 10,
             traction_derate: nalgebra::convert(0.8),
+            residual_filter: nalgebra::convert(0.003),
         }
     }
 }
@@ -92,6 +102,9 @@ pub struct SlipMonitor<T: RealField + Copy, const N: usize> {
     below: u16,
     slipping: bool,
     wheel: Option<usize>,
+    /// The filtered residual and the filtered rms wheel speed.
+    residual: SVector<T, N>,
+    rms: T,
 }
 
 impl<T: RealField + Copy, const N: usize> SlipMonitor<T, N> {
@@ -106,7 +119,17 @@ impl<T: RealField + Copy, const N: usize> SlipMonitor<T, N> {
                 *slot = if ok { pinv::general(&d) } else { None };
             }
         }
-        Self { config, projector: layout.projector(), without, above: 0, below: 0, slipping: false, wheel: None }
+        Self {
+            config,
+            projector: layout.projector(),
+            without,
+            above: 0,
+            below: 0,
+            slipping: false,
+            wheel: None,
+            residual: SVector::zeros(),
+            rms: T::zero(),
+        }
     }
 
     /// The settings.
@@ -120,16 +143,22 @@ impl<T: RealField + Copy, const N: usize> SlipMonitor<T, N> {
         self.below = 0;
         self.slipping = false;
         self.wheel = None;
+        self.residual = SVector::zeros();
+        self.rms = T::zero();
     }
 
     /// Checks one sample of measured wheel speeds (m/s) and returns the status and the twist
     /// estimate: `D+ m` normally (least squares, i.e. of the corrected speeds `D D+ m`),
-    /// and without the slipping wheel while one is identified.
-    pub fn update(&mut self, layout: &Layout<T, N>, wheel_speeds: &SVector<T, N>) -> (SlipStatus<T>, Twist<T>) {
-        let r = self.projector * wheel_speeds;
+    /// and without the slipping wheel while one is identified. `dt` (s) is the time since the
+    /// last sample, for the residual filter.
+    pub fn update(&mut self, layout: &Layout<T, N>, wheel_speeds: &SVector<T, N>, dt: T) -> (SlipStatus<T>, Twist<T>) {
+        let blend = dt / (self.config.residual_filter + dt);
+        let rms_now = (wheel_speeds.norm_squared() / nalgebra::convert::<f64, T>(N as f64)).sqrt();
+        self.residual += (self.projector * wheel_speeds - self.residual) * blend;
+        self.rms += (rms_now - self.rms) * blend;
+        let r = self.residual;
         let magnitude = r.norm();
-        let rms = (wheel_speeds.norm_squared() / nalgebra::convert::<f64, T>(N as f64)).sqrt();
-        let level = magnitude / rms.max(self.config.noise_floor);
+        let level = magnitude / self.rms.max(self.config.noise_floor);
         if level > self.config.threshold {
             self.above = self.above.saturating_add(1);
             self.below = 0;

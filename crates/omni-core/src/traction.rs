@@ -28,6 +28,18 @@ pub fn normal_loads<T: RealField + Copy, const N: usize>(
     com_height: T,
     acceleration: &Acceleration<T>,
 ) -> Result<SVector<T, N>, Error> {
+    normal_loads_with(layout, mass, com_height, acceleration, &[true; N])
+}
+
+/// [`normal_loads`] with some wheels off the floor from the start (`on_floor[i] == false`:
+/// a wheel lifted by a bump or a fault carries nothing).
+pub fn normal_loads_with<T: RealField + Copy, const N: usize>(
+    layout: &Layout<T, N>,
+    mass: T,
+    com_height: T,
+    acceleration: &Acceleration<T>,
+    on_floor: &[bool; N],
+) -> Result<SVector<T, N>, Error> {
     let mass = positive(mass, "mass")?;
     let h = finite(com_height, "com_height")?;
     if !acceleration.is_finite() {
@@ -35,19 +47,21 @@ pub fn normal_loads<T: RealField + Copy, const N: usize>(
     }
     let g: T = nalgebra::convert(GRAVITY);
     let rhs = Vector3::new(mass * g, -mass * h * acceleration.ax, -mass * h * acceleration.ay);
-    let mut on_floor = [true; N];
+    let mut on_floor = *on_floor;
+    // The wheels carry the weight first; the moments they cannot balance tip the robot
+    // (it pivots on them), so those balances are dropped in turn.
     let all = [true; 3];
-    let mut loads = solve_loads(layout, &on_floor, all, &rhs).ok_or(Error::RankDeficient)?;
+    let balances = [all, [true, false, true], [true, true, false], [true, false, false]];
+    let solve = |on: &[bool; N]| balances.into_iter().find_map(|rows| solve_loads(layout, on, rows, &rhs));
+    if on_floor.iter().all(|x| *x) && solve_loads(layout, &on_floor, all, &rhs).is_none() {
+        return Err(Error::RankDeficient);
+    }
+    let mut loads = solve(&on_floor).unwrap_or_else(SVector::zeros);
     if loads.iter().any(|n| *n < T::zero()) {
         for (keep, n) in on_floor.iter_mut().zip(loads.iter()) {
-            *keep = *n >= T::zero();
+            *keep = *keep && *n >= T::zero();
         }
-        // The wheels left carry the weight first; the moments they cannot balance tip the
-        // robot (it pivots on them), so those balances are dropped in turn.
-        loads = [all, [true, false, true], [true, true, false], [true, false, false]]
-            .into_iter()
-            .find_map(|rows| solve_loads(layout, &on_floor, rows, &rhs))
-            .unwrap_or_else(SVector::zeros);
+        loads = solve(&on_floor).unwrap_or_else(SVector::zeros);
         loads.iter_mut().for_each(|n| *n = n.max(T::zero()));
     }
     Ok(loads)

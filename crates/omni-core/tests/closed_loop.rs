@@ -243,8 +243,8 @@ fn six_wheels_isolate_the_slipping_wheel() {
         let mut m = layout.wheel_speeds(&truth);
         m[k] += 0.4;
         let mut last = None;
-        for _ in 0..5 {
-            last = Some(mon.update(&layout, &m));
+        for _ in 0..10 {
+            last = Some(mon.update(&layout, &m, 0.001));
         }
         let (status, estimate) = last.unwrap();
         assert!(status.slipping);
@@ -259,15 +259,15 @@ fn six_wheels_isolate_the_slipping_wheel() {
     let mut m = layout.wheel_speeds(&truth);
     m[0] += 0.4;
     let mut status = None;
-    for _ in 0..5 {
-        status = Some(mon.update(&layout, &m).0);
+    for _ in 0..10 {
+        status = Some(mon.update(&layout, &m, 0.001).0);
     }
     assert!(status.unwrap().slipping && status.unwrap().wheel.is_none());
     // Quantisation-sized noise at standstill stays under the noise floor.
     let mut mon = SlipMonitor::new(&layout, SlipConfig::default());
     let noise = SVector::<f64, 4>::new(0.002, -0.001, 0.0, 0.0015);
     for _ in 0..100 {
-        assert!(!mon.update(&layout, &noise).0.slipping);
+        assert!(!mon.update(&layout, &noise, 0.001).0.slipping);
     }
 }
 
@@ -289,7 +289,7 @@ fn traction_limits_drop_on_slip() {
     assert!((out.forces.amax() - limit).abs() < 1e-9, "at the limit: {} vs {limit}", out.forces.amax());
     // Now wheel 1 spins (0.5 m/s it cannot have): after the debounce the limits are derated.
     let spinning = Measurements { wheel_speeds: SVector::<f64, 4>::new(0.5, 0.0, 0.0, 0.0), gyro_heading: None };
-    for _ in 0..5 {
+    for _ in 0..10 {
         out = ctl.step(None, &spinning, DT);
     }
     assert!(out.status.slip.slipping);

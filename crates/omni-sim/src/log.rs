@@ -1,0 +1,204 @@
+//! The log of every signal: named columns of numbers, written as CSV.
+
+use nalgebra::Vector2;
+use omni_core::Twist;
+
+/// One logged controller tick (slices hold one value per wheel).
+pub struct Row<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// True world position, m.
+    pub position: Vector2<f64>,
+    /// True heading, rad.
+    pub heading: f64,
+    /// True body twist at the end of the tick.
+    pub truth: Twist<f64>,
+    /// True body twist at the start of the tick (what the encoders saw).
+    pub truth_before: Twist<f64>,
+    /// The controller's estimate.
+    pub estimate: Twist<f64>,
+    /// The controller's limited reference.
+    pub reference: Twist<f64>,
+    /// The command, in the body frame.
+    pub command: Twist<f64>,
+    /// The pose that following the command exactly would give, m.
+    pub ideal_position: Vector2<f64>,
+    /// Its heading, rad.
+    pub ideal_heading: f64,
+    /// Distance from the current waypoint leg, m (NaN without waypoints).
+    pub cross_track: f64,
+    /// True rim speeds, m/s.
+    pub rim: &'a [f64],
+    /// Rim speeds as the controller measured them, m/s.
+    pub measured: &'a [f64],
+    /// Largest slip speed during the tick, m/s.
+    pub slip: &'a [f64],
+    /// Commanded wheel forces, N.
+    pub force_cmd: &'a [f64],
+    /// Contact rim forces, N.
+    pub force_contact: &'a [f64],
+    /// True traction limits, N.
+    pub traction_limit: &'a [f64],
+    /// The firmware's traction limits, N.
+    pub firmware_limit: &'a [f64],
+    /// Normal loads, N.
+    pub load: &'a [f64],
+    /// Motor voltages, V.
+    pub voltage: &'a [f64],
+    /// Motor currents, A.
+    pub current: &'a [f64],
+    /// Slip level.
+    pub slip_level: f64,
+    /// Slip flag of the controller.
+    pub slip_flag: bool,
+    /// Wheel named as slipping (-1: none).
+    pub slip_wheel: f64,
+    /// Ground truth: some wheel slips.
+    pub slip_truth: bool,
+    /// Fraction of the wanted acceleration the traction limits allowed.
+    pub acceleration_scale: f64,
+    /// Fault bits.
+    pub faults: u8,
+    /// Still omnidirectional.
+    pub omnidirectional: bool,
+    /// Energy drawn so far, J.
+    pub energy: f64,
+}
+
+/// Named columns.
+#[derive(Clone, Debug, Default)]
+pub struct Log {
+    names: Vec<String>,
+    columns: Vec<Vec<f64>>,
+    capacity: usize,
+}
+
+fn b(x: bool) -> f64 {
+    if x { 1.0 } else { 0.0 }
+}
+
+impl Log {
+    /// An empty log with room for `rows` rows of an N-wheel robot.
+    pub fn with_capacity<const N: usize>(rows: usize) -> Self {
+        Self { names: Vec::new(), columns: Vec::new(), capacity: rows }
+    }
+
+    /// Visits every (name, value) of a row, in column order.
+    fn fields(r: &Row, f: &mut dyn FnMut(&dyn Fn() -> String, f64)) {
+        let scalars: [(&str, f64); 23] = [
+            ("t", r.t),
+            ("x", r.position.x),
+            ("y", r.position.y),
+            ("heading", r.heading),
+            ("vx", r.truth.vx),
+            ("vy", r.truth.vy),
+            ("omega", r.truth.omega),
+            ("est_vx", r.estimate.vx),
+            ("est_vy", r.estimate.vy),
+            ("est_omega", r.estimate.omega),
+            ("ref_vx", r.reference.vx),
+            ("ref_vy", r.reference.vy),
+            ("ref_omega", r.reference.omega),
+            ("cmd_vx", r.command.vx),
+            ("cmd_vy", r.command.vy),
+            ("cmd_omega", r.command.omega),
+            ("ideal_x", r.ideal_position.x),
+            ("ideal_y", r.ideal_position.y),
+            ("ideal_heading", r.ideal_heading),
+            ("cross_track", r.cross_track),
+            ("truth_before_vx", r.truth_before.vx),
+            ("truth_before_vy", r.truth_before.vy),
+            ("truth_before_omega", r.truth_before.omega),
+        ];
+        for (name, v) in scalars {
+            f(&|| name.to_string(), v);
+        }
+        let wheels: [(&str, &[f64]); 10] = [
+            ("rim", r.rim),
+            ("measured", r.measured),
+            ("slip", r.slip),
+            ("force_cmd", r.force_cmd),
+            ("force_contact", r.force_contact),
+            ("traction_limit", r.traction_limit),
+            ("firmware_limit", r.firmware_limit),
+            ("load", r.load),
+            ("voltage", r.voltage),
+            ("current", r.current),
+        ];
+        for (name, values) in wheels {
+            for (k, v) in values.iter().enumerate() {
+                f(&|| format!("{name}_{k}"), *v);
+            }
+        }
+        let tail: [(&str, f64); 8] = [
+            ("slip_level", r.slip_level),
+            ("slip_flag", b(r.slip_flag)),
+            ("slip_wheel", r.slip_wheel),
+            ("slip_truth", b(r.slip_truth)),
+            ("acceleration_scale", r.acceleration_scale),
+            ("faults", f64::from(r.faults)),
+            ("omnidirectional", b(r.omnidirectional)),
+            ("energy", r.energy),
+        ];
+        for (name, v) in tail {
+            f(&|| name.to_string(), v);
+        }
+    }
+
+    /// Appends a row (the first row fixes the columns).
+    pub fn push(&mut self, row: Row) {
+        if self.names.is_empty() {
+            let (names, columns, cap) = (&mut self.names, &mut self.columns, self.capacity);
+            Self::fields(&row, &mut |name, _| {
+                names.push(name());
+                columns.push(Vec::with_capacity(cap));
+            });
+        }
+        let mut k = 0;
+        let columns = &mut self.columns;
+        Self::fields(&row, &mut |_, v| {
+            if let Some(c) = columns.get_mut(k) {
+                c.push(v);
+            }
+            k += 1;
+        });
+    }
+
+    /// Column names.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// A column by name.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.names.iter().position(|n| n == name).and_then(|k| self.columns.get(k)).map(Vec::as_slice)
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+
+    /// True without rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// All columns, in order.
+    pub fn columns(&self) -> impl Iterator<Item = (&str, &[f64])> {
+        self.names.iter().map(String::as_str).zip(self.columns.iter().map(Vec::as_slice))
+    }
+
+    /// Writes the log as CSV.
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), String> {
+        let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        w.write_record(&self.names).map_err(|e| e.to_string())?;
+        let mut record = Vec::with_capacity(self.names.len());
+        for row in 0..self.len() {
+            record.clear();
+            record.extend(self.columns.iter().map(|c| c.get(row).copied().unwrap_or(f64::NAN).to_string()));
+            w.write_record(&record).map_err(|e| e.to_string())?;
+        }
+        w.flush().map_err(|e| e.to_string())
+    }
+}

@@ -1,0 +1,85 @@
+//! `omni-sim run [SCENARIO] [--out DIR]`: runs a scenario (or the built-in demo), prints the
+//! summary table, and writes `log.csv`, `summary.json` and figures to DIR.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use omni_sim::Scenario;
+
+#[derive(Parser)]
+#[command(name = "omni-sim", version, about = "Simulate an omnidirectional robot running the omni-core controller")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scenario (TOML); without one, the built-in demo.
+    Run {
+        /// Scenario file.
+        scenario: Option<PathBuf>,
+        /// Output directory for log.csv, summary.json and the figures.
+        #[arg(long, default_value = "omni-sim-out")]
+        out: PathBuf,
+    },
+    /// Print the built-in demo scenario as TOML (a template for your own).
+    Demo,
+}
+
+fn main() -> ExitCode {
+    match Cli::parse().command {
+        Cmd::Demo => match toml::to_string(&Scenario::demo()) {
+            Ok(text) => {
+                print!("{text}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(&e.to_string()),
+        },
+        Cmd::Run { scenario, out } => {
+            let s = match &scenario {
+                Some(p) => match Scenario::load(p) {
+                    Ok(s) => s,
+                    Err(e) => return fail(&e),
+                },
+                None => Scenario::demo(),
+            };
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:40} {percent:>3}% simulated, {elapsed} elapsed")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            let started = Instant::now();
+            let result = omni_sim::run(&s, &mut |f| bar.set_position((f * 1000.0) as u64));
+            bar.finish_and_clear();
+            let mut result = match result {
+                Ok(r) => r,
+                Err(e) => return fail(&e),
+            };
+            let steps = (result.summary.duration_s / s.sim.step).round();
+            result.summary.steps_per_second = Some(steps / started.elapsed().as_secs_f64());
+            print!("{}", result.summary.table());
+            if let Err(e) = write_outputs(&result, &out) {
+                return fail(&e);
+            }
+            println!("wrote {}/log.csv, summary.json, path.svg, wheels.svg, slip.svg, forces.svg", out.display());
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn write_outputs(result: &omni_sim::RunResult, out: &std::path::Path) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    result.log.write_csv(&out.join("log.csv"))?;
+    let json = serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("summary.json"), json + "\n").map_err(|e| e.to_string())?;
+    omni_sim::figures::run_figures(&result.log, out)
+}
+
+fn fail(msg: &str) -> ExitCode {
+    eprintln!("omni-sim: {msg}");
+    ExitCode::FAILURE
+}

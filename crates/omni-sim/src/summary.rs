@@ -1,0 +1,187 @@
+//! The numbers of a run: tracking, final pose, slip events and their detection, energy,
+//! currents, forces against the traction limits, and whether the robot stayed omnidirectional.
+
+use serde::Serialize;
+
+use crate::log::Log;
+use crate::plant::Plant;
+use crate::scenario::{CommandSpec, Scenario};
+
+/// Slip events closer than this are one event, s.
+const MERGE_GAP: f64 = 0.02;
+/// A flag raised within this time after an event ends still detects it, s.
+const DETECTION_WINDOW: f64 = 0.1;
+/// A slip flag is a false alarm when no wheel slipped faster than this (m/s) within
+/// `QUIET_WINDOW` before or after it: nothing slipped at all.
+const QUIET_SLIP: f64 = 0.02;
+/// See `QUIET_SLIP`, s.
+const QUIET_WINDOW: f64 = 0.05;
+
+/// The summary of a run (also written as JSON).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Number of wheels.
+    pub wheels: usize,
+    /// What the tracking error measures: "cross-track distance (m)" or "speed error (m/s)".
+    pub tracking_metric: String,
+    /// RMS tracking error.
+    pub tracking_rms: f64,
+    /// Largest tracking error.
+    pub tracking_max: f64,
+    /// Distance of the final position from the target (last waypoint, or the pose the
+    /// command integrates to), m.
+    pub final_position_error_m: f64,
+    /// Heading error at the end, degrees.
+    pub final_heading_error_deg: f64,
+    /// Slip events in the ground truth (a wheel slipping faster than 5 cm/s).
+    pub slip_events: usize,
+    /// Of those, detected by the controller's slip monitor.
+    pub slip_detected: usize,
+    /// Mean detection latency, ms (NaN when none was detected).
+    pub detection_latency_mean_ms: f64,
+    /// Largest detection latency, ms.
+    pub detection_latency_max_ms: f64,
+    /// Slip flags raised while no wheel slipped faster than 2 cm/s within 50 ms.
+    pub false_alarms: usize,
+    /// Electrical energy drawn from the supply, J.
+    pub energy_j: f64,
+    /// Largest motor current, A.
+    pub peak_current_a: f64,
+    /// Largest commanded wheel force over the true traction limit (above 1: the wheel slips).
+    pub peak_force_over_limit: f64,
+    /// Whether the robot was still omnidirectional at the end.
+    pub omnidirectional: bool,
+    /// Simulated steps per wall-clock second (set by the caller that timed the run).
+    pub steps_per_second: Option<f64>,
+}
+
+fn rms(x: &[f64]) -> f64 {
+    let v: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
+    if v.is_empty() { f64::NAN } else { (v.iter().map(|a| a * a).sum::<f64>() / v.len() as f64).sqrt() }
+}
+
+fn max_abs(x: &[f64]) -> f64 {
+    x.iter().copied().filter(|v| v.is_finite()).fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// Computes the summary from the log and the final plant.
+pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>, command: &CommandSpec) -> Summary {
+    let col = |name: &str| log.column(name).unwrap_or(&[]);
+    let t = col("t");
+    let waypoints = command.segments.is_empty() && !command.waypoints.is_empty();
+    let (metric, errors): (&str, Vec<f64>) = if waypoints {
+        ("cross-track distance (m)", col("cross_track").to_vec())
+    } else {
+        let (vx, vy, cx, cy) = (col("vx"), col("vy"), col("cmd_vx"), col("cmd_vy"));
+        (
+            "speed error (m/s)",
+            (0..t.len()).map(|k| ((vx[k] - cx[k]).powi(2) + (vy[k] - cy[k]).powi(2)).sqrt()).collect(),
+        )
+    };
+    let (target, target_heading) = match command.waypoints.last() {
+        Some(w) if waypoints => (nalgebra::Vector2::new(w.x, w.y), w.heading_deg.to_radians()),
+        _ => {
+            let last = |n: &str| col(n).last().copied().unwrap_or(0.0);
+            (nalgebra::Vector2::new(last("ideal_x"), last("ideal_y")), last("ideal_heading"))
+        }
+    };
+    let final_position_error_m = (plant.position - target).norm();
+    let final_heading_error_deg = omni_core::odometry::wrap_angle(plant.heading - target_heading).to_degrees().abs();
+
+    // Ground-truth slip events and their detection.
+    let truth = col("slip_truth");
+    let flag = col("slip_flag");
+    let mut events: Vec<(f64, f64)> = Vec::new();
+    for (k, &on) in truth.iter().enumerate() {
+        if on > 0.5 {
+            match events.last_mut() {
+                Some(e) if t[k] - e.1 <= MERGE_GAP => e.1 = t[k],
+                _ => events.push((t[k], t[k])),
+            }
+        }
+    }
+    let mut latencies = Vec::new();
+    for (start, end) in &events {
+        if let Some(k) = (0..t.len()).find(|&k| t[k] >= *start && t[k] <= end + DETECTION_WINDOW && flag[k] > 0.5) {
+            latencies.push((t[k] - start) * 1e3);
+        }
+    }
+    let per_wheel = |prefix: &str| -> Vec<&[f64]> { (0..N).map(|k| col(&format!("{prefix}_{k}"))).collect() };
+    let slips = per_wheel("slip");
+    let quiet = |k: usize| {
+        (0..t.len())
+            .filter(|&j| (t[j] - t[k]).abs() <= QUIET_WINDOW)
+            .all(|j| slips.iter().all(|s| s.get(j).is_none_or(|v| v.abs() < QUIET_SLIP)))
+    };
+    let false_alarms = (1..flag.len()).filter(|&k| flag[k] > 0.5 && flag[k - 1] < 0.5 && quiet(k)).count();
+    let currents = per_wheel("current");
+    let peak_current_a = currents.iter().map(|c| max_abs(c)).fold(0.0, f64::max);
+    let (forces, limits) = (per_wheel("force_cmd"), per_wheel("traction_limit"));
+    let mut peak_force_over_limit: f64 = 0.0;
+    for (f, l) in forces.iter().zip(&limits) {
+        for (fi, li) in f.iter().zip(l.iter()) {
+            if *li > 0.0 {
+                peak_force_over_limit = peak_force_over_limit.max(fi.abs() / li);
+            }
+        }
+    }
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    Summary {
+        scenario: s.name.clone(),
+        duration_s: plant.time,
+        wheels: N,
+        tracking_metric: metric.into(),
+        tracking_rms: rms(&errors),
+        tracking_max: max_abs(&errors),
+        final_position_error_m,
+        final_heading_error_deg,
+        slip_events: events.len(),
+        slip_detected: latencies.len(),
+        detection_latency_mean_ms: mean(&latencies),
+        detection_latency_max_ms: latencies.iter().copied().fold(f64::NAN, f64::max),
+        false_alarms,
+        energy_j: plant.energy,
+        peak_current_a,
+        peak_force_over_limit,
+        omnidirectional: col("omnidirectional").last().is_some_and(|v| *v > 0.5),
+        steps_per_second: None,
+    }
+}
+
+impl Summary {
+    /// The summary as a table for a terminal.
+    pub fn table(&self) -> String {
+        let mut rows: Vec<(String, String)> = vec![
+            ("scenario".into(), self.scenario.clone()),
+            ("simulated time".into(), format!("{:.2} s, {} wheels", self.duration_s, self.wheels)),
+            (format!("tracking error RMS, {}", self.tracking_metric), format!("{:.4}", self.tracking_rms)),
+            (format!("tracking error max, {}", self.tracking_metric), format!("{:.4}", self.tracking_max)),
+            (
+                "final pose error".into(),
+                format!("{:.4} m, {:.2} deg", self.final_position_error_m, self.final_heading_error_deg),
+            ),
+            ("slip events (ground truth)".into(), self.slip_events.to_string()),
+            (
+                "slip events detected".into(),
+                format!(
+                    "{} (latency mean {:.1} ms, max {:.1} ms)",
+                    self.slip_detected, self.detection_latency_mean_ms, self.detection_latency_max_ms
+                ),
+            ),
+            ("false alarms".into(), self.false_alarms.to_string()),
+            ("energy drawn".into(), format!("{:.2} J", self.energy_j)),
+            ("peak current".into(), format!("{:.2} A", self.peak_current_a)),
+            ("peak force / traction limit".into(), format!("{:.2}", self.peak_force_over_limit)),
+            ("drive".into(), if self.omnidirectional { "omnidirectional".into() } else { "degraded".into() }),
+        ];
+        if let Some(sps) = self.steps_per_second {
+            rows.push(("speed".into(), format!("{sps:.0} integration steps per second")));
+        }
+        let width = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
+        rows.iter().map(|(k, v)| format!("{k:<width$}  {v}\n")).collect()
+    }
+}
