@@ -89,12 +89,6 @@ pub fn run_figures(log: &Log, out: &std::path::Path) -> Result<(), String> {
     let col = |n: &str| log.column(n).unwrap_or(&[]);
     let t = col("t");
     let wheels = (0..8).take_while(|k| log.column(&format!("rim_{k}")).is_some()).count();
-    let s = |label: &str, x: &'static str, y: &str| -> Series {
-        Series { label: label.into(), x: col_static(log, x), y: col(y) }
-    };
-    fn col_static<'a>(log: &'a Log, n: &str) -> &'a [f64] {
-        log.column(n).unwrap_or(&[])
-    }
     line_chart(
         &out.join("path.svg"),
         "path",
