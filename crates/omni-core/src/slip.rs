@@ -58,12 +58,12 @@ impl<T: RealField + Copy> SlipConfig<T> {
 }
 
 impl<T: RealField + Copy> Default for SlipConfig<T> {
-    /// 10 cm/s floor, 8 % threshold, 3 samples on, 10 off, traction limits at 80 % on slip,
+    /// 10 cm/s floor, 12 % threshold, 3 samples on, 10 off, traction limits at 80 % on slip,
     /// 3 ms residual filter.
     fn default() -> Self {
         Self {
             noise_floor: nalgebra::convert(0.1),
-            threshold: nalgebra::convert(0.08),
+            threshold: nalgebra::convert(0.12),
             debounce_on: 3,
             debounce_off: 10,
             traction_derate: nalgebra::convert(0.8),

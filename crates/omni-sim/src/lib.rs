@@ -12,6 +12,7 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod experiments;
 pub mod figures;
 pub mod log;
 pub mod plant;

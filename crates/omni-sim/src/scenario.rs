@@ -276,7 +276,7 @@ impl Default for ControllerSpec {
             max_wheel_speed: 4.0,
             mu: 0.8,
             load_transfer: false,
-            slip_threshold: 0.08,
+            slip_threshold: 0.12,
             command_timeout: 0.1,
             command_rate_hz: 100.0,
             sensor_delay: 0.0,

@@ -26,7 +26,8 @@ pub struct Summary {
     pub duration_s: f64,
     /// Number of wheels.
     pub wheels: usize,
-    /// What the tracking error measures: "cross-track distance (m)" or "speed error (m/s)".
+    /// What the tracking error measures: the cross-track distance from the waypoint legs
+    /// (m), or the speed error to the controller's limited reference (m/s).
     pub tracking_metric: String,
     /// RMS tracking error.
     pub tracking_rms: f64,
@@ -78,7 +79,7 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>, comm
     } else {
         let (vx, vy, cx, cy) = (col("vx"), col("vy"), col("cmd_vx"), col("cmd_vy"));
         (
-            "speed error (m/s)",
+            "speed error to the limited reference (m/s)",
             (0..t.len()).map(|k| ((vx[k] - cx[k]).powi(2) + (vy[k] - cy[k]).powi(2)).sqrt()).collect(),
         )
     };
@@ -121,10 +122,12 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>, comm
     let currents = per_wheel("current");
     let peak_current_a = currents.iter().map(|c| max_abs(c)).fold(0.0, f64::max);
     let (forces, limits) = (per_wheel("force_cmd"), per_wheel("traction_limit"));
+    // Wheels off the floor (a tenth of the static limit or less) do not count.
+    let static_limit = s.floor.mu * s.robot.mass * omni_core::traction::GRAVITY / N as f64;
     let mut peak_force_over_limit: f64 = 0.0;
     for (f, l) in forces.iter().zip(&limits) {
         for (fi, li) in f.iter().zip(l.iter()) {
-            if *li > 0.0 {
+            if *li > 0.1 * static_limit {
                 peak_force_over_limit = peak_force_over_limit.max(fi.abs() / li);
             }
         }
@@ -167,10 +170,14 @@ impl Summary {
             ("slip events (ground truth)".into(), self.slip_events.to_string()),
             (
                 "slip events detected".into(),
-                format!(
-                    "{} (latency mean {:.1} ms, max {:.1} ms)",
-                    self.slip_detected, self.detection_latency_mean_ms, self.detection_latency_max_ms
-                ),
+                if self.wheels <= 3 {
+                    "cannot be: three wheels leave no redundancy (I - D D+ = 0)".into()
+                } else {
+                    format!(
+                        "{} (latency mean {:.1} ms, max {:.1} ms)",
+                        self.slip_detected, self.detection_latency_mean_ms, self.detection_latency_max_ms
+                    )
+                },
             ),
             ("false alarms".into(), self.false_alarms.to_string()),
             ("energy drawn".into(), format!("{:.2} J", self.energy_j)),

@@ -1,0 +1,94 @@
+//! The paper's experiments, reproduced on the plant (used by the tests and by
+//! `cargo run -p omni-sim --example experiments`, which writes docs/EXPERIMENTS.md's figures).
+
+use nalgebra::SVector;
+use omni_core::{Layout, Twist};
+
+use crate::plant::{Drive, Params, Plant, WheelFaults};
+use crate::scenario::Scenario;
+use crate::sim::build;
+
+/// The default robot's plant parameters (symmetric, phi = 30 deg).
+pub fn default_params() -> Result<Params<4>, String> {
+    build::<4>(&Scenario::default()).map(|(p, _, _)| p)
+}
+
+/// Fig. 10: the robot drives forward with the pattern (1,-1,-1,1) from rest, each motor at
+/// voltage `V0 + E`, the back-EMF `E` re-measured every `interval` s (`None`: never, the
+/// plain constant-voltage start). Returns (time, motor speed rad/s) samples every ms.
+pub fn fig10(v0: f64, interval: Option<f64>, duration: f64) -> Result<Vec<(f64, f64)>, String> {
+    let mut plant = Plant::new(default_params()?);
+    let pattern = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0);
+    let h = 5e-5;
+    let ke = plant.params.back_emf_constant();
+    let g = plant.params.motor.gear_ratio;
+    let mut emf = 0.0;
+    let mut next = 0.0;
+    let mut out = Vec::new();
+    let steps = (duration / h).round() as usize;
+    for k in 0..steps {
+        let t = k as f64 * h;
+        if let Some(dt) = interval
+            && t + 1e-12 >= next
+        {
+            emf = ke * g * plant.wheel_speed[0];
+            next += dt;
+        }
+        plant.step(&Drive::Voltages(pattern * (v0 + emf)), &WheelFaults::default(), h);
+        if k % 20 == 0 {
+            out.push((t, g * plant.wheel_speed[0]));
+        }
+    }
+    Ok(out)
+}
+
+/// Largest deviation of a speed curve from the straight line through its first and last
+/// point, relative to its final value (0 for a straight line).
+pub fn deviation_from_line(curve: &[(f64, f64)]) -> f64 {
+    let (Some(&(t0, w0)), Some(&(t1, w1))) = (curve.first(), curve.last()) else { return f64::NAN };
+    let slope = (w1 - w0) / (t1 - t0);
+    curve.iter().map(|(t, w)| (w - (w0 + slope * (t - t0))).abs()).fold(0.0, f64::max) / w1.abs().max(1e-12)
+}
+
+/// Section 7, the critical torque: a robot with motor axes at `phi_deg` pushes with rim
+/// forces `ratio * mu N` in the pattern (1,-1,-1,1) for 0.3 s from rest. Returns the largest
+/// slip speed (m/s) of any wheel and the forward speed reached.
+pub fn critical_torque(phi_deg: f64, ratio: f64) -> (f64, f64) {
+    let mut s = Scenario::default();
+    s.robot.layout = crate::scenario::LayoutSpec::Symmetric4 { phi_deg, radius: 0.08 };
+    let Ok((params, _, _)) = build::<4>(&s) else { return (f64::NAN, f64::NAN) };
+    let mut plant = Plant::new(params);
+    let mu_n = s.floor.mu * s.robot.mass * omni_core::traction::GRAVITY / 4.0;
+    let torque = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0) * (ratio * mu_n * s.robot.wheel_radius);
+    let h = 2e-5;
+    let mut max_slip: f64 = 0.0;
+    for _ in 0..(0.3 / h) as usize {
+        plant.step(&Drive::Torques(torque), &WheelFaults::default(), h);
+        max_slip = max_slip.max(plant.contacts.slip.amax());
+    }
+    (max_slip, plant.body_twist().vx)
+}
+
+/// Odometry from logged wheel speeds by exact SE(2) integration of a twist estimator.
+pub fn odometry<const N: usize>(
+    dt: f64,
+    speeds: &[SVector<f64, N>],
+    estimator: impl Fn(&SVector<f64, N>) -> Twist<f64>,
+) -> (f64, f64, f64) {
+    let mut odo = omni_core::Odometry::new(omni_core::Pose::default(), 0.0);
+    for m in speeds {
+        if m.iter().all(|x| x.is_finite()) {
+            odo.update(&estimator(m), dt, None);
+        }
+    }
+    let p = odo.pose();
+    (p.x, p.y, p.heading)
+}
+
+/// The twist from the first three wheels only (the square inverse a naive firmware uses),
+/// which takes their slip at face value; the projection `D+ m` spreads it instead.
+pub fn three_wheel_twist<const N: usize>(layout: &Layout<f64, N>, m: &SVector<f64, N>) -> Twist<f64> {
+    let d = layout.velocity_coupling().fixed_rows::<3>(0).into_owned();
+    let m3 = m.fixed_rows::<3>(0).into_owned();
+    d.try_inverse().map_or(Twist::zero(), |inv| Twist::from_vector(&(inv * m3)))
+}

@@ -1,0 +1,281 @@
+//! The simulator against closed forms, and its determinism and input checking.
+// "Exactly at rest" is the claim: exact float comparisons are the point.
+#![allow(clippy::float_cmp)]
+
+use approx::assert_relative_eq;
+use nalgebra::{Matrix3, SVector};
+use omni_core::Twist;
+use omni_sim::experiments::default_params;
+use omni_sim::plant::{Drive, Plant, WheelFaults};
+use omni_sim::scenario::{FaultKind, FaultSpec, SegmentSpec};
+use omni_sim::{Scenario, run};
+
+fn frictionless_motors(p: &mut omni_sim::plant::Params<4>) {
+    p.motor.viscous_friction = 0.0;
+    p.motor.coulomb_friction = 0.0;
+    p.floor.roller_viscous = 0.0;
+    p.floor.roller_coulomb = 0.0;
+}
+
+/// The no-slip dynamics with wheel inertia J: `(M + J/r^2 D^T D) a = D^T f`; for J -> 0
+/// this is the paper's `a = C f` (and the wheel speeds change by `dt D C f`).
+fn no_slip_acceleration(p: &omni_sim::plant::Params<4>, f: &SVector<f64, 4>) -> nalgebra::Vector3<f64> {
+    let d = *p.layout.velocity_coupling();
+    let m = Matrix3::from_diagonal(&nalgebra::Vector3::new(p.mass, p.mass, p.inertia));
+    let j = p.wheel_inertia / (p.wheel_radius * p.wheel_radius);
+    (m + d.transpose() * d * j).try_inverse().unwrap() * (d.transpose() * f)
+}
+
+/// Constant rim forces without slip (tiny wheel inertia): `a = C f`, `dm = dt D C f`.
+#[test]
+fn constant_forces_give_a_equals_c_f() {
+    for (name, f) in [
+        ("forward p", [1.0, -1.0, -1.0, 1.0]),
+        ("sideways q", [-1.0, -1.0, 1.0, 1.0]),
+        ("mixed", [0.7, -0.2, 0.4, 1.0]),
+    ] {
+        let f = SVector::<f64, 4>::from(f);
+        let mut p = default_params().unwrap();
+        frictionless_motors(&mut p);
+        p.floor.mu = 1.5; // no slip beyond the law's creep of slip_speed * f / (mu N)
+        p.com_height = 0.0; // no load transfer
+        p.wheel_inertia = 1e-6;
+        let robot = omni_core::Robot::with_inertia(p.layout.clone(), p.mass, p.inertia).unwrap();
+        let exact = no_slip_acceleration(&p, &f);
+        let r = p.wheel_radius;
+        let mut plant = Plant::new(p);
+        let h: f64 = 2e-7;
+        let dt = 0.02;
+        for _ in 0..(dt / h).round() as usize {
+            plant.step(&Drive::Torques(f * r), &WheelFaults::default(), h);
+        }
+        let got = plant.body_twist().to_vector();
+        assert_relative_eq!(got, exact * dt, epsilon = 1e-4 * got.norm());
+        let paper = robot.accelerations(&f).to_vector() * dt;
+        assert_relative_eq!(got, paper, epsilon = 1e-2 * paper.norm()); // J = 1e-6 is not quite 0
+        // The wheels roll with the body, up to the creep of the regularised law,
+        // slip_speed f / sqrt((mu N)^2 - f^2); and D v is the paper's dm = dt D C f.
+        let limit = 1.5 * plant.params.mass * omni_core::traction::GRAVITY / 4.0;
+        let creep = f.map(|fi| plant.params.floor.slip_speed * fi / (limit * limit - fi * fi).sqrt());
+        let rolling = plant.params.layout.wheel_speeds(&plant.body_twist());
+        assert!((plant.rim_speeds() - rolling - creep).norm() < 1e-3 * rolling.norm(), "{name}: wheels do not roll");
+        let dm = robot.wheel_speed_increments(&f, dt);
+        assert!((rolling - dm).norm() < 1e-2 * dm.norm(), "{name}: {rolling} vs {dm}");
+    }
+}
+
+/// The same with the real wheel and rotor inertia, against its closed form, for the
+/// asymmetric robot's (-1,-1,1,1): front and rear wheels speed up differently (Section 6).
+#[test]
+fn constant_forces_with_wheel_inertia_asymmetric() {
+    let mut s = Scenario::default();
+    s.robot.layout = omni_sim::scenario::LayoutSpec::Asymmetric4 { phi_deg: 30.0, theta_deg: 50.0, radius: 0.08 };
+    let (mut p, _, _) = omni_sim::sim::build::<4>(&s).unwrap();
+    frictionless_motors(&mut p);
+    p.floor.mu = 5.0;
+    p.com_height = 0.0;
+    let a = no_slip_acceleration(&p, &SVector::<f64, 4>::new(-1.0, -1.0, 1.0, 1.0));
+    let d = *p.layout.velocity_coupling();
+    let r = p.wheel_radius;
+    let f = SVector::<f64, 4>::new(-1.0, -1.0, 1.0, 1.0);
+    let mut plant = Plant::new(p);
+    let (h, dt): (f64, f64) = (2e-6, 0.1);
+    for _ in 0..(dt / h).round() as usize {
+        plant.step(&Drive::Torques(f * r), &WheelFaults::default(), h);
+    }
+    // (With wheel inertia the asymmetric robot also turns a little: D^T D is not diagonal.)
+    assert_relative_eq!(plant.body_twist().to_vector(), a * dt, epsilon = 1e-2 * (a * dt).norm());
+    let dm = d * a * dt;
+    assert!((plant.rim_speeds() - dm).norm() < 2e-2 * dm.norm(), "{} vs {}", plant.rim_speeds(), dm);
+    // Front wheels alike, rear wheels alike, front != rear.
+    let s = plant.rim_speeds();
+    assert_relative_eq!(s[0], s[1], epsilon = 1e-2 * s.amax());
+    assert_relative_eq!(s[2], s[3], epsilon = 1e-2 * s.amax());
+    assert!((s[0].abs() - s[2].abs()).abs() > 0.05 * s.amax());
+    // Sideways (our -y).
+    let t = plant.body_twist();
+    assert!(t.vy < 0.0 && t.vx.abs() < 1e-2 * t.vy.abs());
+}
+
+/// Pure rotation from (1,1,1,1): omega grows, the centre stays put.
+#[test]
+fn pure_rotation() {
+    let mut p = default_params().unwrap();
+    frictionless_motors(&mut p);
+    p.floor.mu = 5.0;
+    let mut plant = Plant::new(p);
+    let f = SVector::<f64, 4>::repeat(0.5);
+    for _ in 0..4000 {
+        plant.step(&Drive::Torques(f * 0.025), &WheelFaults::default(), 5e-5);
+    }
+    assert!(plant.omega > 1.0);
+    assert!(plant.position.norm() < 1e-9 && plant.velocity.norm() < 1e-9, "{:?}", plant.position);
+}
+
+/// A free (lifted) wheel's motor step response is first order with the mechanical time
+/// constant `tau = J R / (eta G^2 k_t k_e)` and final speed `V / k_e` at the motor.
+#[test]
+fn free_motor_step_response() {
+    let mut p = default_params().unwrap();
+    frictionless_motors(&mut p);
+    let ke = p.back_emf_constant();
+    let (g, kt, eta, res) = (p.motor.gear_ratio, p.motor.torque_constant, p.motor.efficiency, p.motor.resistance);
+    let tau = p.wheel_inertia * res / (eta * g * g * kt * ke);
+    let mut plant = Plant::new(p);
+    let lifted = WheelFaults { motor_failed: [false; 4], lifted: [true; 4] };
+    let volts = SVector::<f64, 4>::repeat(6.0);
+    let h = 1e-5;
+    let mut t = 0.0;
+    let mut at_tau = None;
+    while t < 6.0 * tau {
+        plant.step(&Drive::Voltages(volts), &lifted, h);
+        t += h;
+        if at_tau.is_none() && t >= tau {
+            at_tau = Some(plant.wheel_speed[0] * g);
+        }
+    }
+    let final_speed = 6.0 / ke;
+    let reached = at_tau.unwrap() / final_speed;
+    // 1 - 1/e, less a little for the electrical lag (L/R is 2 % of tau here).
+    assert!((reached - (1.0 - (-1.0f64).exp())).abs() < 0.02, "w(tau)/w_inf = {reached}, tau = {tau} s");
+    assert_relative_eq!(plant.wheel_speed[0] * g, final_speed * (1.0 - (-6.0f64).exp()), epsilon = 0.01 * final_speed);
+}
+
+/// Without friction or input: rest stays rest exactly; straight-line motion keeps its kinetic
+/// energy and direction exactly; a spin keeps its energy.
+#[test]
+fn no_drift_and_energy_conserved() {
+    let mut p = default_params().unwrap();
+    frictionless_motors(&mut p);
+    let mut plant = Plant::new(p.clone());
+    for _ in 0..10_000 {
+        plant.step(&Drive::Torques(SVector::zeros()), &WheelFaults::default(), 5e-5);
+    }
+    assert_eq!(plant.position.norm(), 0.0);
+    assert_eq!(plant.heading, 0.0);
+    for twist in [Twist::new(1.2, -0.4, 0.0), Twist::new(0.0, 0.0, 5.0)] {
+        let mut plant = Plant::new(p.clone());
+        plant.set_body_twist(&twist);
+        let e0 = plant.kinetic_energy();
+        for _ in 0..20_000 {
+            plant.step(&Drive::Torques(SVector::zeros()), &WheelFaults::default(), 5e-5);
+        }
+        assert_relative_eq!(plant.kinetic_energy(), e0, epsilon = 1e-9 * e0);
+        if twist.omega == 0.0 {
+            assert_relative_eq!(plant.position.x, 1.2, epsilon = 1e-9);
+            assert_relative_eq!(plant.position.y, -0.4, epsilon = 1e-9);
+        }
+    }
+}
+
+/// Halving the step converges (first order): successive differences shrink by about 2.
+#[test]
+fn converges_as_the_step_is_halved() {
+    let run_with = |h: f64| {
+        let mut plant = Plant::new(default_params().unwrap());
+        let v = SVector::<f64, 4>::new(8.0, -8.0, -8.0, 8.0);
+        for _ in 0..(0.2 / h).round() as usize {
+            plant.step(&Drive::Voltages(v), &WheelFaults::default(), h);
+        }
+        plant.position.x
+    };
+    let (a, b, c) = (run_with(1e-4), run_with(5e-5), run_with(2.5e-5));
+    let (d1, d2) = ((a - b).abs(), (b - c).abs());
+    assert!(d2 < d1 && d1 / d2 > 1.5 && d1 / d2 < 3.0, "differences {d1:e}, {d2:e}");
+    assert!(d2 < 1e-3 * c.abs());
+}
+
+fn short(mut s: Scenario, seconds: f64) -> Scenario {
+    s.sim.duration = seconds;
+    s
+}
+
+/// The same scenario gives bit-identical results.
+#[test]
+fn deterministic() {
+    let mut s = short(Scenario::demo(), 1.0);
+    s.faults.push(FaultSpec {
+        kind: FaultKind::EncoderNoise,
+        wheel: 2,
+        start: 0.2,
+        end: Some(0.6),
+        ticks: 3,
+        detect_after: 0.0,
+    });
+    let a = run(&s, &mut |_| {}).unwrap();
+    let b = run(&s, &mut |_| {}).unwrap();
+    for ((na, ca), (_, cb)) in a.log.columns().zip(b.log.columns()) {
+        assert!(ca.iter().zip(cb).all(|(x, y)| x.to_bits() == y.to_bits()), "column {na} differs");
+    }
+    assert_eq!(format!("{:?}", a.summary), format!("{:?}", b.summary)); // NaN-aware
+}
+
+/// Scenario files: unknown keys rejected with their line; every shipped scenario parses.
+#[test]
+fn scenario_files() {
+    let err = Scenario::from_toml("name = \"x\"\n[robot]\nmass = 2.0\nmas = 3.0\n").unwrap_err();
+    assert!(err.contains("line 4") && err.contains("mas"), "{err}");
+    let err = Scenario::from_toml("[robot.layout]\nkind = \"triangle\"\n").unwrap_err();
+    assert!(err.contains("line"), "{err}");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Scenario::load(&path).unwrap();
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "shipped scenarios: {n}");
+    // The demo round-trips through TOML.
+    let text = toml::to_string(&Scenario::demo()).unwrap();
+    assert_eq!(Scenario::from_toml(&text).unwrap(), Scenario::demo());
+    // Bad values are errors, not panics.
+    let mut s = Scenario::default();
+    s.sim.step = 0.0;
+    assert!(run(&s, &mut |_| {}).unwrap_err().contains("sim.step"));
+    let mut s = Scenario::default();
+    s.faults.push(FaultSpec {
+        kind: FaultKind::LiftedWheel,
+        wheel: 7,
+        start: 0.0,
+        end: None,
+        ticks: 0,
+        detect_after: 0.0,
+    });
+    assert!(run(&s, &mut |_| {}).unwrap_err().contains("wheel 7"));
+}
+
+/// Dropped and NaN samples never reach the motors, and the run goes on.
+#[test]
+fn dropped_and_nan_samples() {
+    let mut s = short(Scenario::default(), 1.0);
+    s.command.segments =
+        vec![SegmentSpec { duration: 1.0, vx: 1.0, vy: 0.0, omega: 0.0, frame: omni_core::Frame::Body }];
+    s.faults.push(FaultSpec {
+        kind: FaultKind::DroppedSample,
+        wheel: 0,
+        start: 0.3,
+        end: Some(0.303),
+        ticks: 0,
+        detect_after: 0.0,
+    });
+    s.faults.push(FaultSpec {
+        kind: FaultKind::NanSample,
+        wheel: 1,
+        start: 0.4,
+        end: Some(0.402),
+        ticks: 0,
+        detect_after: 0.0,
+    });
+    let r = run(&s, &mut |_| {}).unwrap();
+    let faults = r.log.column("faults").unwrap();
+    let rejected = faults.iter().filter(|f| (**f as u8) & omni_core::Faults::INVALID_SAMPLE.bits() != 0).count();
+    assert_eq!(rejected, 5);
+    // Only the logged samples themselves hold the NaN.
+    for (n, c) in r.log.columns() {
+        assert!(n == "cross_track" || n.starts_with("measured_") || c.iter().all(|x| x.is_finite()), "{n}");
+    }
+    let vx = *r.log.column("vx").unwrap().last().unwrap();
+    assert!((vx - 1.0).abs() < 0.02, "vx = {vx}");
+}
