@@ -92,3 +92,53 @@ pub fn three_wheel_twist<const N: usize>(layout: &Layout<f64, N>, m: &SVector<f6
     let m3 = m.fixed_rows::<3>(0).into_owned();
     d.try_inverse().map_or(Twist::zero(), |inv| Twist::from_vector(&(inv * m3)))
 }
+
+/// Runs a scenario that must be valid (the experiments' own), turning errors into a message.
+fn run_ok(s: &Scenario) -> Result<crate::RunResult, String> {
+    crate::run(s, &mut |_| {})
+}
+
+/// Section 11: the forward acceleration (m/s^2, mean over the first 0.15 s of a step to
+/// 3 m/s with generous controller limits) with all motors and with motor 1 failed from the
+/// start, the traction limits binding. The paper: "only half as fast".
+pub fn failed_motor_acceleration() -> Result<(f64, f64), String> {
+    let accel = |failed: bool| -> Result<f64, String> {
+        let mut s = Scenario::default();
+        s.controller.max_acceleration = 30.0;
+        s.command.segments =
+            vec![crate::scenario::SegmentSpec { duration: 0.3, vx: 3.0, vy: 0.0, omega: 0.0, frame: omni_core::Frame::Body }];
+        s.sim.duration = 0.3;
+        if failed {
+            s.faults.push(crate::scenario::FaultSpec {
+                kind: crate::scenario::FaultKind::MotorFailure,
+                wheel: 0,
+                start: 0.0,
+                end: None,
+                ticks: 0,
+                detect_after: 0.0,
+            });
+        }
+        let r = run_ok(&s)?;
+        let (t, vx) = (r.log.column("t").unwrap_or(&[]), r.log.column("vx").unwrap_or(&[]));
+        let k = t.iter().position(|x| *x >= 0.15).ok_or("short log")?;
+        Ok(vx[k] / t[k])
+    };
+    Ok((accel(false)?, accel(true)?))
+}
+
+/// Section 9: odometry from the logged (measured) wheel speeds of a run, by three
+/// estimators, against the true final pose: (error with the first three wheels only,
+/// error with the projection `D+ m`). Errors are position distances, m.
+pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<(f64, f64), String> {
+    let r = run_ok(s)?;
+    let layout = crate::sim::build_layout::<N>(&s.robot.layout)?;
+    let dt = 1.0 / s.controller.rate_hz;
+    let cols: Vec<&[f64]> = (0..N).map(|k| r.log.column(&format!("measured_{k}")).unwrap_or(&[])).collect();
+    let speeds: Vec<SVector<f64, N>> = (0..r.log.len()).map(|i| SVector::from_fn(|k, _| cols[k][i])).collect();
+    let last = |n: &str| r.log.column(n).and_then(|c| c.last().copied()).unwrap_or(f64::NAN);
+    let truth = nalgebra::Vector2::new(last("x"), last("y"));
+    let err = |(x, y, _): (f64, f64, f64)| (nalgebra::Vector2::new(x, y) - truth).norm();
+    let naive = err(odometry(dt, &speeds, |m| three_wheel_twist(&layout, m)));
+    let projected = err(odometry(dt, &speeds, |m| layout.twist(m)));
+    Ok((naive, projected))
+}

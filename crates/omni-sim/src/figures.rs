@@ -96,7 +96,7 @@ pub fn run_figures(log: &Log, out: &std::path::Path) -> Result<(), String> {
         "y (m)",
         &[
             Series { label: "robot".into(), x: col("x"), y: col("y") },
-            Series { label: "commanded twist, integrated".into(), x: col("ideal_x"), y: col("ideal_y") },
+            Series { label: "commanded twist integrated open loop".into(), x: col("ideal_x"), y: col("ideal_y") },
         ],
         true,
     )?;
