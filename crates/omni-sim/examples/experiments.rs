@@ -12,7 +12,13 @@ fn main() -> Result<(), String> {
     // Fig. 10.
     println!("## Fig. 10: constant torque by adjusting the voltage (V0 = 0.8 V, below the slip limit)");
     let mut curves = Vec::new();
-    for (label, interval) in [("never adjusted", None), ("every 100 ms", Some(0.1)), ("every 20 ms", Some(0.02)), ("every 5 ms", Some(0.005)), ("every 1 ms", Some(0.001))] {
+    for (label, interval) in [
+        ("never adjusted", None),
+        ("every 100 ms", Some(0.1)),
+        ("every 20 ms", Some(0.02)),
+        ("every 5 ms", Some(0.005)),
+        ("every 1 ms", Some(0.001)),
+    ] {
         let c = fig10(0.8, interval, 0.6)?;
         println!(
             "{label:>15}: speed after 0.6 s {:7.1} rad/s, deviation from a straight line {:5.1} %",
@@ -23,8 +29,16 @@ fn main() -> Result<(), String> {
     }
     let xs: Vec<Vec<f64>> = curves.iter().map(|(_, c)| c.iter().map(|p| p.0).collect()).collect();
     let ys: Vec<Vec<f64>> = curves.iter().map(|(_, c)| c.iter().map(|p| p.1).collect()).collect();
-    let series: Vec<Series> = curves.iter().enumerate().map(|(k, (l, _))| Series { label: (*l).into(), x: &xs[k], y: &ys[k] }).collect();
-    line_chart(&out.join("fig10.svg"), "Fig. 10: motor speed, voltage V0 + E re-computed at intervals", "t (s)", "motor speed (rad/s)", &series, false)?;
+    let series: Vec<Series> =
+        curves.iter().enumerate().map(|(k, (l, _))| Series { label: (*l).into(), x: &xs[k], y: &ys[k] }).collect();
+    line_chart(
+        &out.join("fig10.svg"),
+        "Fig. 10: motor speed, voltage V0 + E re-computed at intervals",
+        "t (s)",
+        "motor speed (rad/s)",
+        &series,
+        false,
+    )?;
 
     // Section 7.
     println!("\n## Section 7: critical torque, phi = 75 deg, pattern (1,-1,-1,1)");
@@ -35,7 +49,14 @@ fn main() -> Result<(), String> {
         println!("force {:.2} mu N: largest slip {:.3} m/s, forward speed after 0.3 s {:.3} m/s", r, slip, v);
         slips.push(slip);
     }
-    line_chart(&out.join("critical_torque.svg"), "Section 7: largest wheel slip vs rim force (phi = 75 deg)", "rim force / (mu m g / 4)", "slip speed (m/s)", &[Series { label: "largest slip speed after 0.3 s".into(), x: &ratios, y: &slips }], false)?;
+    line_chart(
+        &out.join("critical_torque.svg"),
+        "Section 7: largest wheel slip vs rim force (phi = 75 deg)",
+        "rim force / (mu m g / 4)",
+        "slip speed (m/s)",
+        &[Series { label: "largest slip speed after 0.3 s".into(), x: &ratios, y: &slips }],
+        false,
+    )?;
 
     // Section 9.
     println!("\n## Section 9: slip detection and odometry");
@@ -43,7 +64,10 @@ fn main() -> Result<(), String> {
         let s = Scenario::load(std::path::Path::new(path))?;
         let r = run(&s, &mut |_| {})?;
         let m = &r.summary;
-        println!("{path}: {} slip events, {} detected (mean latency {:.1} ms), {} false alarms", m.slip_events, m.slip_detected, m.detection_latency_mean_ms, m.false_alarms);
+        println!(
+            "{path}: {} slip events, {} detected (mean latency {:.1} ms), {} false alarms",
+            m.slip_events, m.slip_detected, m.detection_latency_mean_ms, m.false_alarms
+        );
         if path.ends_with("slip_patch.toml") {
             omni_sim::figures::run_figures(&r.log, &out.join("slip_patch")).or_else(|_| {
                 std::fs::create_dir_all(out.join("slip_patch")).map_err(|e| e.to_string())?;
@@ -57,15 +81,27 @@ fn main() -> Result<(), String> {
     clean.floor.patches.clear();
     clean.faults.clear();
     let r = run(&clean, &mut |_| {})?;
-    println!("clean square (no patch, no fault): {} slip events, {} false alarms", r.summary.slip_events, r.summary.false_alarms);
+    println!(
+        "clean square (no patch, no fault): {} slip events, {} false alarms",
+        r.summary.slip_events, r.summary.false_alarms
+    );
 
     // Section 11.
     println!("\n## Section 11: driving on without motor 1");
     let (all, without) = failed_motor_acceleration()?;
-    println!("forward acceleration at the traction limit: 4 motors {all:.2} m/s^2, motor 1 failed {without:.2} m/s^2 (ratio {:.2})", without / all);
+    println!(
+        "forward acceleration at the traction limit: 4 motors {all:.2} m/s^2, motor 1 failed {without:.2} m/s^2 (ratio {:.2})",
+        without / all
+    );
     let s = Scenario::load(std::path::Path::new("scenarios/motor_failure.toml"))?;
     let r = run(&s, &mut |_| {})?;
-    println!("square with motor 1 failing at 1 s: cross-track RMS {:.4} m, max {:.4} m, final position error {:.4} m, {}", r.summary.tracking_rms, r.summary.tracking_max, r.summary.final_position_error_m, if r.summary.omnidirectional { "omnidirectional" } else { "degraded" });
+    println!(
+        "square with motor 1 failing at 1 s: cross-track RMS {:.4} m, max {:.4} m, final position error {:.4} m, {}",
+        r.summary.tracking_rms,
+        r.summary.tracking_max,
+        r.summary.final_position_error_m,
+        if r.summary.omnidirectional { "omnidirectional" } else { "degraded" }
+    );
     std::fs::create_dir_all(out.join("motor_failure")).map_err(|e| e.to_string())?;
     omni_sim::figures::run_figures(&r.log, &out.join("motor_failure"))?;
     let d = run(&Scenario::demo(), &mut |_| {})?;

@@ -105,8 +105,13 @@ pub fn failed_motor_acceleration() -> Result<(f64, f64), String> {
     let accel = |failed: bool| -> Result<f64, String> {
         let mut s = Scenario::default();
         s.controller.max_acceleration = 30.0;
-        s.command.segments =
-            vec![crate::scenario::SegmentSpec { duration: 0.3, vx: 3.0, vy: 0.0, omega: 0.0, frame: omni_core::Frame::Body }];
+        s.command.segments = vec![crate::scenario::SegmentSpec {
+            duration: 0.3,
+            vx: 3.0,
+            vy: 0.0,
+            omega: 0.0,
+            frame: omni_core::Frame::Body,
+        }];
         s.sim.duration = 0.3;
         if failed {
             s.faults.push(crate::scenario::FaultSpec {
