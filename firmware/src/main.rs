@@ -15,7 +15,9 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use omni_core::nalgebra::{RealField, Vector4};
 use omni_core::presets::{small_size_controller, small_size_robot};
-use omni_core::{Acceleration, Command, Controller, Faults, Layout, Measurements, Robot, Twist};
+use omni_core::{
+    Acceleration, AllocationMode, Command, ControlMode, Controller, Faults, Layout, Measurements, Robot, Twist,
+};
 
 /// Runs the checks in scalar `T`; returns the number of failed checks.
 fn check<T: RealField + Copy>(name: &str, tol: f64) -> u32 {
@@ -101,9 +103,11 @@ fn instructions_per_tick() -> f32 {
 
 /// Runs the control step at 1 kHz for 1.5 s against an ideal rigid-body plant, checks that
 /// the twist reached the command, and returns the mean SysTick ticks per step.
-fn control_loop() -> Result<f32, &'static str> {
+fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'static str> {
     let robot = small_size_robot::<f32>().map_err(|_| "robot")?;
-    let config = small_size_controller(&robot).map_err(|_| "config")?;
+    let mut config = small_size_controller(&robot).map_err(|_| "config")?;
+    config.mode = mode;
+    config.allocation = allocation;
     let mut controller = Controller::new(robot.clone(), config).map_err(|_| "controller")?;
     let command = Twist::new(1.0f32, 0.5, 2.0);
     let dt = 0.001f32;
@@ -160,16 +164,26 @@ fn main() -> ! {
         // The cost of reading SysTick twice, to subtract from every timed step.
         let t0 = SYST::get_current();
         let overhead = elapsed(t0, SYST::get_current()) as f32;
-        match control_loop() {
-            Ok(ticks) => hprintln!(
-                "control step (f32, N = 4, decoupled, least energy): {} instructions per step ({} instructions per SysTick tick); Controller<f32, 4> is {} bytes",
-                ((ticks - overhead) * per_tick) as u32,
-                per_tick,
-                core::mem::size_of::<Controller<f32, 4>>()
-            ),
-            Err(e) => {
-                hprintln!("  FAIL control loop: {}", e);
-                failures += 1;
+        hprintln!(
+            "SysTick: {} instructions per tick; Controller<f32, 4> is {} bytes",
+            per_tick,
+            core::mem::size_of::<Controller<f32, 4>>()
+        );
+        for (name, mode, allocation) in [
+            ("decoupled, least energy", ControlMode::Decoupled, AllocationMode::LeastEnergy),
+            ("decoupled, least peak", ControlMode::Decoupled, AllocationMode::LeastPeak),
+            ("per-wheel PIDs", ControlMode::PerWheel, AllocationMode::LeastEnergy),
+        ] {
+            match control_loop(mode, allocation) {
+                Ok(ticks) => hprintln!(
+                    "control step (f32, N = 4, {}): {} instructions per step",
+                    name,
+                    ((ticks - overhead) * per_tick) as u32
+                ),
+                Err(e) => {
+                    hprintln!("  FAIL control loop ({}): {}", name, e);
+                    failures += 1;
+                }
             }
         }
     } else {
