@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, RealField, SMatrix, SVector};
 
-use crate::error::{Error, positive};
+use crate::error::{Error, finite, positive};
 use crate::layout::Layout;
 use crate::motion::Acceleration;
 
@@ -18,6 +18,7 @@ pub struct Robot<T: RealField + Copy, const N: usize> {
     layout: Layout<T, N>,
     mass: T,
     inertia: T,
+    wheel_mass: T,
     c: SMatrix<T, 3, N>,
     c_pinv: SMatrix<T, N, 3>,
 }
@@ -38,11 +39,42 @@ impl<T: RealField + Copy, const N: usize> Robot<T, N> {
     pub fn with_inertia(layout: Layout<T, N>, mass: T, inertia: T) -> Result<Self, Error> {
         let mass = positive(mass, "mass")?;
         let inertia = positive(inertia, "inertia")?;
-        let m_inv = Matrix3::from_diagonal(&nalgebra::Vector3::new(mass.recip(), mass.recip(), inertia.recip()));
-        let m = Matrix3::from_diagonal(&nalgebra::Vector3::new(mass, mass, inertia));
-        let c = m_inv * layout.velocity_coupling().transpose();
-        let c_pinv = layout.velocity_coupling_pinv().transpose() * m;
-        Ok(Self { layout, mass, inertia, c, c_pinv })
+        let mut robot =
+            Self { layout, mass, inertia, wheel_mass: T::zero(), c: SMatrix::zeros(), c_pinv: SMatrix::zeros() };
+        robot.couple()?;
+        Ok(robot)
+    }
+
+    /// The same robot with spinning wheels: `wheel_mass` (kg) is each wheel's inertia seen at
+    /// its rim, `(J_wheel + G^2 J_rotor) / r^2` (for geared motors often a third of the
+    /// robot's mass or more). Without slip the wheels add `wheel_mass D^T D` to the mass
+    /// matrix, so `C = (M + wheel_mass D^T D)^-1 D^T` with `f` the motors' rim forces
+    /// (torque / wheel radius); the paper's `C` is the case `wheel_mass = 0`. Feeding forward
+    /// with this model removes the lag that the wheels' inertia otherwise causes.
+    pub fn with_wheel_mass(mut self, wheel_mass: T) -> Result<Self, Error> {
+        if finite(wheel_mass, "wheel_mass")? < T::zero() {
+            return Err(Error::NonPositive { what: "wheel_mass" });
+        }
+        self.wheel_mass = wheel_mass;
+        self.couple()?;
+        Ok(self)
+    }
+
+    /// `C = M_eff^-1 D^T` and `C+ = (D+)^T M_eff` with `M_eff = diag(m, m, I) + wheel_mass D^T D`
+    /// (symmetric positive definite, so one closed-form 3x3 inverse).
+    fn couple(&mut self) -> Result<(), Error> {
+        let d = self.layout.velocity_coupling();
+        let m = Matrix3::from_diagonal(&nalgebra::Vector3::new(self.mass, self.mass, self.inertia))
+            + d.transpose() * d * self.wheel_mass;
+        let m_inv = m.try_inverse().ok_or(Error::RankDeficient)?;
+        self.c = m_inv * d.transpose();
+        self.c_pinv = self.layout.velocity_coupling_pinv().transpose() * m;
+        Ok(())
+    }
+
+    /// Each wheel's inertia seen at its rim, kg (0 unless [`Self::with_wheel_mass`]).
+    pub fn wheel_mass(&self) -> T {
+        self.wheel_mass
     }
 
     /// The wheel layout.

@@ -169,6 +169,7 @@ fn check_dynamics<T: RealField + Copy, const N: usize>(
     tol: f64,
 ) -> Result<(), TestCaseError> {
     let robot = Robot::with_alpha(l.clone(), nalgebra::convert(2.5), nalgebra::convert(0.5))
+        .and_then(|r| r.with_wheel_mass(nalgebra::convert(if g[0] > T::zero() { 0.3 } else { 0.0 })))
         .map_err(|e| TestCaseError::fail(format!("{e}")))?;
     let c = *robot.force_coupling();
     let cp = *robot.force_coupling_pinv();

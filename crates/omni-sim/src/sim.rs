@@ -102,6 +102,10 @@ pub fn build<const N: usize>(s: &Scenario) -> Result<(Params<N>, Robot<f64, N>, 
     }
     .map_err(err)?;
     let m = &s.motor;
+    // The firmware knows its wheels' inertia (from the datasheet), seen at the rim.
+    let rim_mass = (s.robot.wheel_inertia + m.gear_ratio * m.gear_ratio * m.rotor_inertia)
+        / (s.robot.wheel_radius * s.robot.wheel_radius);
+    let robot = robot.with_wheel_mass(rim_mass).map_err(err)?;
     for (x, what) in [
         (m.inductance, "motor.inductance"),
         (s.robot.wheel_radius, "robot.wheel_radius"),
@@ -267,7 +271,8 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         }
 
         // The sample: encoder counts (optionally delayed) differenced over the period.
-        let now = readings.back().copied().unwrap_or_else(|| plant.encoder_ticks());
+        // The oldest reading kept is `delay` integration steps old.
+        let now = readings.front().copied().unwrap_or_else(|| plant.encoder_ticks());
         let mut sample = SVector::<f64, N>::zeros();
         for k in 0..N {
             let delta = (now[k] - last_ticks[k]).clamp(i32::MIN as i64, i32::MAX as i64) as i32;

@@ -279,3 +279,23 @@ fn dropped_and_nan_samples() {
     let vx = *r.log.column("vx").unwrap().last().unwrap();
     assert!((vx - 1.0).abs() < 0.02, "vx = {vx}");
 }
+
+/// A sensor delay makes the loop worse but not unstable, and changes the run.
+#[test]
+fn sensor_delay() {
+    let mut s = short(Scenario::default(), 1.0);
+    // Gentle enough that the traction limits never bind: only the delay differs.
+    s.command.segments =
+        vec![SegmentSpec { duration: 1.0, vx: 0.5, vy: 0.0, omega: 0.5, frame: omni_core::Frame::Body }];
+    let prompt = run(&s, &mut |_| {}).unwrap();
+    s.controller.sensor_delay = 0.003;
+    let late = run(&s, &mut |_| {}).unwrap();
+    let end = |r: &omni_sim::RunResult, n: &str| *r.log.column(n).unwrap().last().unwrap();
+    assert!((end(&late, "vx") - 0.5).abs() < 0.01 && (end(&late, "omega") - 0.5).abs() < 0.02);
+    assert!(
+        late.summary.tracking_rms > prompt.summary.tracking_rms,
+        "{} vs {}",
+        late.summary.tracking_rms,
+        prompt.summary.tracking_rms
+    );
+}
