@@ -101,7 +101,7 @@ fn instructions_per_tick() -> f32 {
     (2 * LOOPS) as f32 / ticks as f32
 }
 
-/// Runs the control step at 1 kHz for 1.5 s against an ideal rigid-body plant, checks that
+/// Runs the control step at 1 kHz for 3 s against an ideal rigid-body plant, checks that
 /// the twist reached the command, and returns the mean SysTick ticks per step.
 fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'static str> {
     let robot = small_size_robot::<f32>().map_err(|_| "robot")?;
@@ -113,7 +113,7 @@ fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'
     let dt = 0.001f32;
     let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let mut ticks: u32 = 0;
-    let steps = 1500;
+    let steps = 3000;
     for k in 0..steps {
         let (s, c) = (libm_sin(heading), libm_cos(heading));
         let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
@@ -136,7 +136,7 @@ fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'
     let (s, c) = (libm_sin(heading), libm_cos(heading));
     let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
     let err = (body.to_vector() - command.to_vector()).norm();
-    hprintln!("control loop: twist after 1.5 s ({} {} {}), error {}", body.vx, body.vy, body.omega, err);
+    hprintln!("control loop: twist after 3 s ({} {} {}), error {}", body.vx, body.vy, body.omega, err);
     if err > 0.02 {
         return Err("the twist did not converge to the command");
     }

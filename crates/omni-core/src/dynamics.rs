@@ -50,7 +50,9 @@ impl<T: RealField + Copy, const N: usize> Robot<T, N> {
     /// robot's mass or more). Without slip the wheels add `wheel_mass D^T D` to the mass
     /// matrix, so `C = (M + wheel_mass D^T D)^-1 D^T` with `f` the motors' rim forces
     /// (torque / wheel radius); the paper's `C` is the case `wheel_mass = 0`. Feeding forward
-    /// with this model removes the lag that the wheels' inertia otherwise causes.
+    /// with this model removes the lag that the wheels' inertia otherwise causes. (Traction
+    /// limits are then compared with these motor forces, which include the wheels' own
+    /// inertial share: on the safe side.)
     pub fn with_wheel_mass(mut self, wheel_mass: T) -> Result<Self, Error> {
         if finite(wheel_mass, "wheel_mass")? < T::zero() {
             return Err(Error::NonPositive { what: "wheel_mass" });

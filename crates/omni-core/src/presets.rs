@@ -32,6 +32,9 @@ pub const PHI_DEG: f64 = 30.0;
 pub const COM_HEIGHT: f64 = 0.04;
 /// Friction coefficient wheel-floor.
 pub const MU: f64 = 0.8;
+/// Each wheel's inertia seen at its rim, kg: `(J_wheel + G^2 J_rotor) / r^2` with a
+/// 150 g cm^2 wheel and the 135 g cm^2 rotor: `(1.5e-5 + (50/15)^2 1.35e-5) / 0.025^2`.
+pub const WHEEL_MASS: f64 = (1.5e-5 + (50.0 / 15.0) * (50.0 / 15.0) * 135e-7) / (0.025 * 0.025);
 
 /// The Maxon EC 45 flat 50 W at 24 V with a 50:15 gear and a 25 mm wheel.
 pub fn ec45_flat<T: RealField + Copy>() -> DcMotor<T> {
@@ -52,11 +55,11 @@ pub fn ec45_flat<T: RealField + Copy>() -> DcMotor<T> {
     }
 }
 
-/// The robot model.
+/// The robot model, the wheels' inertia included ([`Robot::with_wheel_mass`]).
 pub fn small_size_robot<T: RealField + Copy>() -> Result<Robot<T, 4>, Error> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let layout = Layout::symmetric4(c(PHI_DEG.to_radians()), c(ROBOT_RADIUS))?;
-    Robot::with_alpha(layout, c(MASS), c(ALPHA))
+    Robot::with_alpha(layout, c(MASS), c(ALPHA))?.with_wheel_mass(c(WHEEL_MASS))
 }
 
 /// A tuned controller for [`small_size_robot`]: decoupled loops with 40 ms (translation)

@@ -87,13 +87,13 @@ fn twist_converges_in_both_modes() {
 fn translation_and_rotation_are_decoupled() {
     let (mut ctl, mut plant) = setup(ControlMode::Decoupled);
     run(&mut ctl, &mut plant, Twist::new(1.0, 0.0, 0.0), 1.5, |_| {}, |_, _| {});
-    // Now start turning at 2 rad/s (within traction: the turning term needs 2 m/s^2
+    // Now start turning at 1.5 rad/s (within traction: the turning term needs 1.5 m/s^2
     // sideways): the body-frame translation must not move.
     let mut worst: f64 = 0.0;
     run(
         &mut ctl,
         &mut plant,
-        Twist::new(1.0, 0.0, 2.0),
+        Twist::new(1.0, 0.0, 1.5),
         1.0,
         |_| {},
         |o, p| {
@@ -103,17 +103,17 @@ fn translation_and_rotation_are_decoupled() {
         },
     );
     assert!(worst < 0.02, "translation disturbed by {worst} m/s while the rotation changed");
-    assert!((plant.body_twist().omega - 2.0).abs() < 0.01);
+    assert!((plant.body_twist().omega - 1.5).abs() < 0.01);
     // And a translation step leaves the rotation alone.
     let mut worst_w: f64 = 0.0;
     run(
         &mut ctl,
         &mut plant,
-        Twist::new(0.2, 0.3, 2.0),
+        Twist::new(0.2, 0.3, 1.5),
         1.0,
         |_| {},
         |_, p| {
-            worst_w = worst_w.max((p.body_twist().omega - 2.0).abs());
+            worst_w = worst_w.max((p.body_twist().omega - 1.5).abs());
         },
     );
     assert!(worst_w < 0.05, "rotation disturbed by {worst_w} rad/s");
