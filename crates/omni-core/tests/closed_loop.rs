@@ -317,3 +317,38 @@ fn load_transfer() {
     assert!(hard[0] == 0.0 && hard[1] == 0.0, "front wheels lift: {hard:?}");
     assert!((hard.sum() - 2.5 * GRAVITY).abs() < 1e-9);
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    /// Whatever the command and the measurements, the step never exceeds a limit and never
+    /// outputs a non-finite number: forces within the traction limits, voltages within the
+    /// supply, the reference within the wheel-speed limit.
+    #[test]
+    fn step_respects_every_limit(
+        cmd in proptest::array::uniform3(-20.0f64..20.0),
+        speeds in proptest::array::uniform4(-5.0f64..5.0),
+        dt in 1e-4f64..1e-2,
+        steps in 1usize..40,
+        least_peak in proptest::bool::ANY,
+        per_wheel in proptest::bool::ANY,
+    ) {
+        let robot = small_size_robot::<f64>().unwrap();
+        let mut cfg = small_size_controller(&robot).unwrap();
+        if least_peak { cfg.allocation = omni_core::AllocationMode::LeastPeak; }
+        if per_wheel { cfg.mode = ControlMode::PerWheel; }
+        let mut ctl = Controller::new(robot.clone(), cfg).unwrap();
+        let m = Measurements { wheel_speeds: SVector::<f64, 4>::from(speeds), gyro_heading: None };
+        for k in 0..steps {
+            let command = (k == 0).then(|| Command::body(Twist::new(cmd[0], cmd[1], cmd[2])));
+            let out = ctl.step(command, &m, dt);
+            for i in 0..4 {
+                proptest::prop_assert!(out.forces[i].abs() <= cfg.traction_limits[i] * (1.0 + 1e-9));
+                proptest::prop_assert!(out.voltages[i].abs() <= cfg.motors[i].supply_voltage);
+                proptest::prop_assert!(out.duty[i].abs() <= 1.0);
+            }
+            let s = robot.layout().wheel_speeds(&out.status.reference);
+            proptest::prop_assert!(s.amax() <= cfg.limits.max_wheel_speed * (1.0 + 1e-9));
+            proptest::prop_assert!(out.status.estimate.is_finite() && out.status.pose.x.is_finite());
+        }
+    }
+}
