@@ -36,6 +36,16 @@ def _finish(fig: Figure, path: str | os.PathLike[str] | None) -> Figure:
     return fig
 
 
+def _label(fig: Figure, ax: Any, title: str, xlabel: str, ylabel: str | None, path: str | os.PathLike[str] | None) -> Figure:
+    """Titles, axis labels and legend of a chart, then :func:`_finish`."""
+    ax.set_xlabel(xlabel)
+    if ylabel is not None:
+        ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+    return _finish(fig, path)
+
+
 def fig4(phis_deg: Sequence[float] = (30.0, 45.0, 60.0), path: str | os.PathLike[str] | None = None) -> Figure:
     """Fig. 4: effective motors by direction (polar) for symmetric robots at several phi."""
     plt = _pyplot()
@@ -56,12 +66,9 @@ def fig9(phis_deg: Sequence[float] = (9.0, 30.0, 45.0, 60.0), path: str | os.Pat
     h = np.linspace(0.0, 2.0 * np.pi, 361)
     for phi in phis_deg:
         ax.plot(h, 100.0 * Layout.symmetric4(np.radians(phi), 0.08).roller_share(h), label=f"phi = {phi:g} deg")
-    ax.set_xlabel("direction of motion (rad, 0 = forward)")
-    ax.set_ylabel("share of the rollers (%)")
-    ax.set_title("Contribution of the small wheels to the motion")
-    ax.legend()
     ax.grid(True, alpha=0.3)
-    return _finish(fig, path)
+    return _label(fig, ax, "Contribution of the small wheels to the motion", "direction of motion (rad, 0 = forward)",
+                  "share of the rollers (%)", path)
 
 
 def fig10(
@@ -73,12 +80,8 @@ def fig10(
     for interval in intervals:
         t, w = _fig10_data(0.8, interval, 0.6)
         ax.plot(t, w, label="never adjusted" if interval is None else f"every {1000 * interval:g} ms")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("motor speed (rad/s)")
-    ax.set_title("Driving a DC motor with a constant torque")
-    ax.legend()
     ax.grid(True, alpha=0.3)
-    return _finish(fig, path)
+    return _label(fig, ax, "Driving a DC motor with a constant torque", "t (s)", "motor speed (rad/s)", path)
 
 
 def run(result: SimResult, out_dir: str | os.PathLike[str]) -> list[str]:
@@ -97,32 +100,21 @@ def run(result: SimResult, out_dir: str | os.PathLike[str]) -> list[str]:
         ys = [0.0] + [w["y"] for w in wps]
         ax.plot(xs, ys, "o--", label="waypoints")
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend()
-    ax.set_title("path")
     written.append(os.path.join(out_dir, "path.png"))
-    _finish(fig, written[-1])
+    _label(fig, ax, "path", "x (m)", "y (m)", written[-1])
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for k, s in enumerate(result.wheel("rim").T):
         ax.plot(t, s, label=f"wheel {k + 1}")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("rim speed (m/s)")
-    ax.legend()
-    ax.set_title("wheel speeds")
     written.append(os.path.join(out_dir, "wheel_speeds.png"))
-    _finish(fig, written[-1])
+    _label(fig, ax, "wheel speeds", "t (s)", "rim speed (m/s)", written[-1])
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(t, log["slip_level"], label="slip level |P m| / rms(m)")
     ax.fill_between(t, 0, log["slip_flag"] * np.nanmax(log["slip_level"]), alpha=0.2, label="slip detected")
     ax.plot(t, log["slip_truth"] * 0.5 * np.nanmax(log["slip_level"]), ":", label="slip (ground truth)")
-    ax.set_xlabel("t (s)")
-    ax.legend()
-    ax.set_title("slip residual and detected events")
     written.append(os.path.join(out_dir, "slip.png"))
-    _finish(fig, written[-1])
+    _label(fig, ax, "slip residual and detected events", "t (s)", None, written[-1])
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     forces, limits = result.wheel("force_cmd"), result.wheel("traction_limit")
@@ -130,11 +122,8 @@ def run(result: SimResult, out_dir: str | os.PathLike[str]) -> list[str]:
         (line,) = ax.plot(t, forces[:, k], label=f"wheel {k + 1}")
         ax.plot(t, limits[:, k], "--", color=line.get_color(), alpha=0.5)
         ax.plot(t, -limits[:, k], "--", color=line.get_color(), alpha=0.5)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("force (N); dashed: traction limits")
-    ax.legend()
-    ax.set_title("commanded forces against the traction limits")
     written.append(os.path.join(out_dir, "forces.png"))
-    _finish(fig, written[-1])
+    _label(fig, ax, "commanded forces against the traction limits", "t (s)", "force (N); dashed: traction limits",
+           written[-1])
     plt.close("all")
     return written
