@@ -239,6 +239,10 @@ pub struct Controller<T: RealField + Copy, const N: usize> {
     estimate: Twist<T>,
     /// The acceleration the last step allocated (for the load-transfer estimate).
     last_acceleration: Acceleration<T>,
+    /// Per-wheel force the current limit allows (N), fixed by the motors.
+    motor_limits: SVector<T, N>,
+    /// The least traction limit a wheel keeps (a tenth of the mean configured one).
+    limit_floor: T,
 }
 
 impl<T: RealField + Copy, const N: usize> Controller<T, N> {
@@ -275,6 +279,8 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
             rotation_out: T::zero(),
             estimate: Twist::zero(),
             last_acceleration: Acceleration::zero(),
+            motor_limits: SVector::from_fn(|k, _| config.motors.get(k).map_or(T::zero(), |m| m.force_limit())),
+            limit_floor: config.traction_limits.mean() * nalgebra::convert::<f64, T>(0.1),
             robot,
             config,
         })
@@ -367,12 +373,8 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
         };
         // A lifted wheel keeps a tenth of the mean configured limit, so that the allocation
         // steers around it instead of dividing by zero.
-        let floor = self.config.traction_limits.mean() * nalgebra::convert::<f64, T>(0.1);
-        let base = base.map(|l| l.max(floor));
-        let mut traction = base * derate;
-        for (l, m) in traction.iter_mut().zip(self.config.motors.iter()) {
-            *l = l.min(m.force_limit());
-        }
+        let floor = self.limit_floor;
+        let traction = base.map(|l| l.max(floor) * derate).zip_map(&self.motor_limits, |l, m| l.min(m));
 
         // F/m = d/dt v_body + omega x v_body: the turning term (of the estimated motion) is fed
         // forward, so translation stays decoupled from rotation.
