@@ -13,14 +13,15 @@ use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
-use omni_core::nalgebra::{RealField, Vector4};
+use omni_core::Real;
+use omni_core::nalgebra::Vector4;
 use omni_core::presets::{small_size_controller, small_size_robot};
 use omni_core::{
     Acceleration, AllocationMode, Command, ControlMode, Controller, Faults, Layout, Measurements, Robot, Twist,
 };
 
 /// Runs the checks in scalar `T`; returns the number of failed checks.
-fn check<T: RealField + Copy>(name: &str, tol: f64) -> u32 {
+fn check<T: Real>(name: &str, tol: f64) -> u32 {
     let c = |x: f64| omni_core::nalgebra::convert::<f64, T>(x);
     let mut failures = 0;
     let mut expect = |what: &str, got: T, want: T| {
@@ -117,7 +118,7 @@ fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'
     for k in 0..steps {
         let (s, c) = (libm_sin(heading), libm_cos(heading));
         let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
-        let m = Measurements { wheel_speeds: robot.layout().wheel_speeds(&body), gyro_heading: None };
+        let m = Measurements { wheel_speeds: robot.layout().wheel_speeds(&body), gyro_rate: None };
         let cmd = (k % 20 == 0).then(|| Command::body(command));
         let t0 = SYST::get_current();
         let out = controller.step(core::hint::black_box(cmd), core::hint::black_box(&m), dt);

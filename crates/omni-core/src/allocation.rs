@@ -13,11 +13,12 @@
 //! Only when even the best forces exceed a limit are they scaled down uniformly, so that
 //! the most loaded wheel sits at its limit and the acceleration keeps its direction.
 
-use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::dynamics::Robot;
 use crate::motion::Acceleration;
 use crate::pinv;
+use crate::real::Real;
 
 /// How forces are chosen among all that give the wanted acceleration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -33,7 +34,7 @@ pub enum AllocationMode {
 
 /// The result of one allocation.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Allocation<T: RealField + Copy, const N: usize> {
+pub struct Allocation<T: Real, const N: usize> {
     /// Wheel forces, N; exactly zero for failed motors; within the limits.
     pub forces: SVector<T, N>,
     /// The acceleration these forces give (`C_h f`).
@@ -47,7 +48,7 @@ pub struct Allocation<T: RealField + Copy, const N: usize> {
 /// Allocates accelerations to the healthy motors of a robot. Rebuilt (closed-form 3x3
 /// inverse, no allocation) whenever the healthy-motor mask changes.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Allocator<T: RealField + Copy, const N: usize> {
+pub struct Allocator<T: Real, const N: usize> {
     /// `C` with the failed motors' columns zeroed.
     c: SMatrix<T, 3, N>,
     /// The full `C`.
@@ -60,7 +61,7 @@ pub struct Allocator<T: RealField + Copy, const N: usize> {
     omnidirectional: bool,
 }
 
-impl<T: RealField + Copy, const N: usize> Allocator<T, N> {
+impl<T: Real, const N: usize> Allocator<T, N> {
     /// All motors healthy.
     pub fn new(robot: &Robot<T, N>) -> Self {
         let mut a = Self {
@@ -133,14 +134,14 @@ impl<T: RealField + Copy, const N: usize> Allocator<T, N> {
 }
 
 /// `max_i |f_i| / limit_i`.
-pub fn peak_ratio<T: RealField + Copy, const N: usize>(forces: &SVector<T, N>, limits: &SVector<T, N>) -> T {
+pub fn peak_ratio<T: Real, const N: usize>(forces: &SVector<T, N>, limits: &SVector<T, N>) -> T {
     forces.iter().zip(limits.iter()).fold(T::zero(), |m, (f, l)| m.max(f.abs() / *l))
 }
 
 /// Pseudoinverse of a symmetric positive semi-definite 3x3 matrix by its eigenvalues,
 /// dropping those below `min_reciprocal_condition^2` of the largest (only used for a
 /// degraded robot, when the mask changes).
-fn symmetric_pinv<T: RealField + Copy>(g: &Matrix3<T>) -> Matrix3<T> {
+fn symmetric_pinv<T: Real>(g: &Matrix3<T>) -> Matrix3<T> {
     let eig = g.symmetric_eigen();
     let floor = eig.eigenvalues.max() * pinv::min_reciprocal_condition::<T>().powi(2);
     let mut out = Matrix3::zeros();
@@ -161,7 +162,7 @@ fn symmetric_pinv<T: RealField + Copy>(g: &Matrix3<T>) -> Matrix3<T> {
 /// facet normals `n = g_i x g_j`. On the optimal facet every generator off its plane sits
 /// at `u_i = t sign(n . g_i)`; the rest solve the same problem one dimension lower (edge
 /// normals in the plane, then a line), which stays within `t`.
-fn min_peak<T: RealField + Copy, const N: usize>(
+fn min_peak<T: Real, const N: usize>(
     c: &SMatrix<T, 3, N>,
     live: &[bool; N],
     limits: &SVector<T, N>,

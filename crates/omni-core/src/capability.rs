@@ -4,12 +4,13 @@
 //! Directions are headings of a pure translation in the body frame: rad from the x axis
 //! (forward), counter-clockwise (`pi/2` is to the left).
 
-use nalgebra::{RealField, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 
 use crate::error::{Error, finite, positive};
 use crate::layout::Layout;
+use crate::real::{self, Real};
 
-impl<T: RealField + Copy, const N: usize> Layout<T, N> {
+impl<T: Real, const N: usize> Layout<T, N> {
     /// The paper's "effective motors" along `heading`: the largest traction force along the
     /// heading, with zero sideways force and zero torque, that the wheels can give when every
     /// `|f_i| <= 1`, in units of one motor's force. For the symmetric robot it is
@@ -41,12 +42,13 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
             }
         }
         let live = || gens.iter().flatten();
-        let w = Vector3::new(heading.cos(), heading.sin(), T::zero());
+        let (s, c) = real::sin_cos(heading);
+        let w = Vector3::new(c, s, T::zero());
         let eps: T = nalgebra::convert(1e-9);
         // Every normal n gives the valid bound h(n) / (n . w); the facet normals make it tight.
         let bound = |n: Vector3<T>| {
             let nw = n.dot(&w);
-            (n.norm() > eps && nw > eps * n.norm()).then(|| {
+            (real::norm(&n) > eps && nw > eps * real::norm(&n)).then(|| {
                 let support = live().fold(T::zero(), |acc, g| acc + n.dot(g).abs());
                 support / nw
             })
@@ -85,7 +87,7 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
     /// other); the share is clamped to 0 there.
     pub fn roller_share(&self, heading: T) -> Result<T, Error> {
         let s = self.translation_speeds(finite(heading, "heading")?);
-        let rms = (s.norm_squared() / nalgebra::convert::<f64, T>(N as f64)).sqrt();
+        let rms = real::sqrt(s.norm_squared() / nalgebra::convert::<f64, T>(N as f64));
         Ok((T::one() - rms).max(T::zero()).min(T::one()))
     }
 
@@ -101,7 +103,8 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
 
     /// Wheel speeds of a unit translation along `heading`.
     fn translation_speeds(&self, heading: T) -> nalgebra::SVector<T, N> {
-        let u = Vector2::new(heading.cos(), heading.sin());
+        let (s, c) = real::sin_cos(heading);
+        let u = Vector2::new(c, s);
         self.velocity_coupling().fixed_columns::<2>(0) * u
     }
 }

@@ -17,7 +17,7 @@
 
 use core::ops::{BitOr, BitOrAssign};
 
-use nalgebra::{RealField, SVector, Vector1, Vector2};
+use nalgebra::{SVector, Vector1, Vector2};
 
 use crate::allocation::{AllocationMode, Allocator, peak_ratio};
 use crate::dynamics::Robot;
@@ -27,6 +27,7 @@ use crate::motion::{Acceleration, Twist};
 use crate::motor::DcMotor;
 use crate::odometry::{Odometry, Pose, about_point, field_to_body};
 use crate::pid::{Pid, PidConfig};
+use crate::real::Real;
 use crate::slip::{SlipConfig, SlipMonitor, SlipStatus};
 use crate::traction::traction_limits;
 
@@ -66,7 +67,7 @@ pub struct Command<T> {
     pub center_of_rotation: Vector2<T>,
 }
 
-impl<T: RealField + Copy> Command<T> {
+impl<T: Real> Command<T> {
     /// A body-frame twist about the robot's centre.
     pub fn body(twist: Twist<T>) -> Self {
         Self { twist, frame: Frame::Body, center_of_rotation: Vector2::zeros() }
@@ -80,11 +81,11 @@ impl<T: RealField + Copy> Command<T> {
 
 /// What the firmware measured this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Measurements<T: RealField + Copy, const N: usize> {
+pub struct Measurements<T: Real, const N: usize> {
     /// Rim speeds, m/s, our sign convention (see [`DcMotor::wheel_speed_from_ticks`]).
     pub wheel_speeds: SVector<T, N>,
-    /// A gyro's heading (rad, world frame), if the robot has one.
-    pub gyro_heading: Option<T>,
+    /// A gyro's rate about the vertical axis (rad/s, counter-clockwise), if the robot has one.
+    pub gyro_rate: Option<T>,
 }
 
 /// Fault flags of one step (a small bit set).
@@ -161,7 +162,7 @@ pub struct Status<T> {
 
 /// Motor commands and status of one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Output<T: RealField + Copy, const N: usize> {
+pub struct Output<T: Real, const N: usize> {
     /// Wheel traction forces, N (our sign convention).
     pub forces: SVector<T, N>,
     /// Driver voltages, V, with each motor's polarity applied.
@@ -176,7 +177,7 @@ pub struct Output<T: RealField + Copy, const N: usize> {
 
 /// The controller's settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControllerConfig<T: RealField + Copy, const N: usize> {
+pub struct ControllerConfig<T: Real, const N: usize> {
     /// Which velocity controller runs.
     pub mode: ControlMode,
     /// Translation loop (outputs m/s^2).
@@ -204,7 +205,7 @@ pub struct ControllerConfig<T: RealField + Copy, const N: usize> {
     pub slip: SlipConfig<T>,
     /// A command older than this (s) brings the robot to a controlled stop.
     pub command_timeout: T,
-    /// Weight of the gyro heading in the odometry, `[0, 1]`.
+    /// Share of the odometry's rotation taken from the gyro rate, `[0, 1]`.
     pub gyro_weight: T,
 }
 
@@ -221,7 +222,7 @@ pub struct LoadTransfer<T> {
 
 /// The control loop state. `step` allocates nothing and never panics.
 #[derive(Clone, Debug)]
-pub struct Controller<T: RealField + Copy, const N: usize> {
+pub struct Controller<T: Real, const N: usize> {
     robot: Robot<T, N>,
     config: ControllerConfig<T, N>,
     allocator: Allocator<T, N>,
@@ -245,7 +246,7 @@ pub struct Controller<T: RealField + Copy, const N: usize> {
     limit_floor: T,
 }
 
-impl<T: RealField + Copy, const N: usize> Controller<T, N> {
+impl<T: Real, const N: usize> Controller<T, N> {
     /// A controller at rest for `robot`, after validating `config`.
     pub fn new(robot: Robot<T, N>, config: ControllerConfig<T, N>) -> Result<Self, Error> {
         positive(config.command_timeout, "command_timeout")?;
@@ -333,7 +334,7 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
         let sample_ok = dt.is_finite()
             && dt > T::zero()
             && measurements.wheel_speeds.iter().all(|s| s.is_finite())
-            && measurements.gyro_heading.is_none_or(|g| g.is_finite());
+            && measurements.gyro_rate.is_none_or(|g| g.is_finite());
         if !sample_ok {
             return self.safe_output(faults | Faults::INVALID_SAMPLE);
         }
@@ -351,7 +352,7 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
             Some(cmd) if self.command_age <= self.config.command_timeout => {
                 let t = match cmd.frame {
                     Frame::Body => cmd.twist,
-                    Frame::Field => field_to_body(&cmd.twist, self.odometry.pose().heading),
+                    Frame::Field => field_to_body(&cmd.twist, self.odometry.heading()),
                 };
                 target = about_point(&t, &cmd.center_of_rotation);
             }
@@ -450,7 +451,7 @@ impl<T: RealField + Copy, const N: usize> Controller<T, N> {
             }
         }
 
-        self.odometry.update(&estimate, dt, measurements.gyro_heading);
+        self.odometry.update(&estimate, dt, measurements.gyro_rate);
         let status = Status {
             faults,
             slip,

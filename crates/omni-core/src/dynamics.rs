@@ -1,10 +1,11 @@
 //! Rigid-body dynamics of the robot: the force coupling matrix `C` and its pseudoinverse.
 
-use nalgebra::{Matrix3, RealField, SMatrix, SVector};
+use nalgebra::{Matrix3, SMatrix, SVector};
 
 use crate::error::{Error, finite, positive};
 use crate::layout::Layout;
 use crate::motion::Acceleration;
+use crate::real::Real;
 
 /// A robot: a wheel layout with a mass and a moment of inertia about its centre.
 ///
@@ -14,7 +15,7 @@ use crate::motion::Acceleration;
 /// energy) forces for an acceleration are `f = C+ a = (D+)^T M a`: the same 3x3 inverse
 /// serves kinematics and dynamics. The centre of mass is taken at the layout's origin.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Robot<T: RealField + Copy, const N: usize> {
+pub struct Robot<T: Real, const N: usize> {
     layout: Layout<T, N>,
     mass: T,
     inertia: T,
@@ -23,7 +24,7 @@ pub struct Robot<T: RealField + Copy, const N: usize> {
     c_pinv: SMatrix<T, N, 3>,
 }
 
-impl<T: RealField + Copy, const N: usize> Robot<T, N> {
+impl<T: Real, const N: usize> Robot<T, N> {
     /// A robot of `mass` kg with moment of inertia `I = alpha m R^2`, `R` the layout's
     /// radius. `alpha = 1/2` is a homogeneous disc, `1` a ring at the wheels. Any
     /// `alpha > 0` is accepted: mass outside the wheel circle (bumpers, a kicker) gives

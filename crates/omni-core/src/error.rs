@@ -56,11 +56,11 @@ impl fmt::Display for Error {
 impl core::error::Error for Error {}
 
 /// Returns `Ok(x)` when `x` is finite, else [`Error::NonFinite`] naming `what`.
-pub(crate) fn finite<T: nalgebra::RealField + Copy>(x: T, what: &'static str) -> Result<T, Error> {
+pub(crate) fn finite<T: crate::real::Real>(x: T, what: &'static str) -> Result<T, Error> {
     if x.is_finite() { Ok(x) } else { Err(Error::NonFinite { what }) }
 }
 
 /// Returns `Ok(x)` when `x` is finite and strictly positive.
-pub(crate) fn positive<T: nalgebra::RealField + Copy>(x: T, what: &'static str) -> Result<T, Error> {
+pub(crate) fn positive<T: crate::real::Real>(x: T, what: &'static str) -> Result<T, Error> {
     if finite(x, what)? > T::zero() { Ok(x) } else { Err(Error::NonPositive { what }) }
 }

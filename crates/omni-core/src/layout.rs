@@ -1,10 +1,11 @@
 //! Validated wheel layouts and their kinematics: `D`, `D+`, the consistency projector.
 
-use nalgebra::{RealField, SMatrix, SVector};
+use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, finite, positive};
 use crate::motion::Twist;
 use crate::pinv;
+use crate::real::{self, Real};
 use crate::wheel::{MAX_ROLLER_ANGLE_DEG, Wheel};
 
 pub use crate::pinv::min_reciprocal_condition;
@@ -18,7 +19,7 @@ pub use crate::pinv::min_reciprocal_condition;
 /// rad/s; wheel speeds are rim speeds in m/s, positive along each wheel's drive direction,
 /// in the order the wheels were given (presets document theirs).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Layout<T: RealField + Copy, const N: usize> {
+pub struct Layout<T: Real, const N: usize> {
     wheels: [Wheel<T>; N],
     radius: T,
     d: SMatrix<T, N, 3>,
@@ -27,7 +28,7 @@ pub struct Layout<T: RealField + Copy, const N: usize> {
     kernel: SMatrix<T, N, N>,
 }
 
-impl<T: RealField + Copy, const N: usize> Layout<T, N> {
+impl<T: Real, const N: usize> Layout<T, N> {
     /// A layout from arbitrary wheels. The robot radius `R` (used by `alpha` in
     /// [`crate::Robot::with_alpha`] and to scale the rotation column for the conditioning
     /// test) is the mean distance of the contact points from the centre.
@@ -45,8 +46,8 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
     /// ```
     pub fn from_wheels(wheels: [Wheel<T>; N]) -> Result<Self, Error> {
         check_wheels(&wheels)?;
-        let mean =
-            wheels.iter().fold(T::zero(), |acc, w| acc + w.position.norm()) / nalgebra::convert::<f64, T>(N as f64);
+        let mean = wheels.iter().fold(T::zero(), |acc, w| acc + real::norm(&w.position))
+            / nalgebra::convert::<f64, T>(N as f64);
         let radius = positive(mean, "mean wheel distance from the centre")?;
         Self::build(wheels, radius, None)
     }
@@ -175,12 +176,12 @@ impl<T: RealField + Copy, const N: usize> Layout<T, N> {
     /// True when the slip residual's Euclidean norm is at most `tolerance` m/s. Non-finite
     /// speeds are never consistent.
     pub fn is_consistent(&self, wheel_speeds: &SVector<T, N>, tolerance: T) -> bool {
-        let r = self.slip_residual(wheel_speeds).norm();
+        let r = real::norm(&self.slip_residual(wheel_speeds));
         r.is_finite() && r <= tolerance
     }
 }
 
-impl<T: RealField + Copy> Layout<T, 4> {
+impl<T: Real> Layout<T, 4> {
     /// The paper's symmetric four-wheel robot (Fig. 3): omni wheels at distance `radius` m,
     /// motor axes at `phi` rad from the paper's horizontal. Wheel order is the paper's:
     /// 1 front-right, 2 front-left, 3 rear-left, 4 rear-right. In our frame the motor axes
@@ -232,7 +233,7 @@ impl<T: RealField + Copy> Layout<T, 4> {
 }
 
 /// Finite numbers and roller angles in range.
-fn check_wheels<T: RealField + Copy, const N: usize>(wheels: &[Wheel<T>; N]) -> Result<(), Error> {
+fn check_wheels<T: Real, const N: usize>(wheels: &[Wheel<T>; N]) -> Result<(), Error> {
     let limit: T = nalgebra::convert(MAX_ROLLER_ANGLE_DEG.to_radians());
     for (k, w) in wheels.iter().enumerate() {
         finite(w.position.x, "wheel position")?;
@@ -247,19 +248,20 @@ fn check_wheels<T: RealField + Copy, const N: usize>(wheels: &[Wheel<T>; N]) -> 
 
 /// Element `k` of an array, or zero; `k < N` at every call site, this only keeps the
 /// crate free of panicking index operations.
-fn get<T: RealField + Copy, const N: usize>(a: &[T; N], k: usize) -> T {
+fn get<T: Real, const N: usize>(a: &[T; N], k: usize) -> T {
     a.get(k).copied().unwrap_or_else(T::zero)
 }
 
 /// An orthonormal basis of the column space of the projector `p` (rank `count`), by
 /// greedy modified Gram-Schmidt: each round takes the remaining column of largest norm.
 /// The result holds the basis in columns `0..count` and zeros elsewhere.
-fn orthonormal_columns<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>, count: usize) -> SMatrix<T, N, N> {
+fn orthonormal_columns<T: Real, const N: usize>(p: &SMatrix<T, N, N>, count: usize) -> SMatrix<T, N, N> {
     let mut rest = *p;
     let mut basis = SMatrix::<T, N, N>::zeros();
     for k in 0..count {
-        let (best, norm) =
-            (0..N).map(|j| (j, rest.column(j).norm())).fold((0, T::zero()), |acc, c| if c.1 > acc.1 { c } else { acc });
+        let (best, norm) = (0..N)
+            .map(|j| (j, real::sqrt(rest.column(j).norm_squared())))
+            .fold((0, T::zero()), |acc, c| if c.1 > acc.1 { c } else { acc });
         if norm <= T::zero() {
             break;
         }

@@ -31,7 +31,9 @@
 //! assert!(robot.slip_residual(&m).norm() < 1e-12);
 //! ```
 #![no_std]
-#![forbid(unsafe_code)]
+// No unsafe code, except the one FPU instruction of `real::sqrt` on hard-float ARM targets.
+#![cfg_attr(not(all(target_arch = "arm", target_abi = "eabihf")), forbid(unsafe_code))]
+#![cfg_attr(all(target_arch = "arm", target_abi = "eabihf"), deny(unsafe_code))]
 #![deny(missing_docs)]
 // Firmware must not panic: no unwrap, no expect, no panic!, no indexing that could fail.
 #![cfg_attr(
@@ -55,6 +57,7 @@ pub mod odometry;
 pub mod pid;
 pub mod pinv;
 pub mod presets;
+pub mod real;
 pub mod slip;
 pub mod traction;
 pub mod wheel;
@@ -70,5 +73,6 @@ pub use motor::DcMotor;
 pub use nalgebra;
 pub use odometry::{Odometry, Pose};
 pub use pid::{Pid, PidConfig};
+pub use real::Real;
 pub use slip::{SlipConfig, SlipMonitor};
 pub use wheel::Wheel;

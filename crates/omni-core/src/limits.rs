@@ -4,11 +4,12 @@
 //! each axis on its own: clipping `vx`, `vy` and `omega` separately turns a diagonal into a
 //! bent path, a known complaint against per-axis rate limiters.
 
-use nalgebra::{RealField, SVector, Vector3};
+use nalgebra::{SVector, Vector3};
 
 use crate::error::{Error, positive};
 use crate::layout::Layout;
 use crate::motion::{Acceleration, Twist};
+use crate::real::{self, Real};
 
 /// What gives way first when a twist needs more wheel speed than the wheels have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -41,7 +42,7 @@ pub struct MotionLimits<T> {
     pub priority: Priority,
 }
 
-impl<T: RealField + Copy> MotionLimits<T> {
+impl<T: Real> MotionLimits<T> {
     /// Validated limits (all strictly positive).
     pub fn new(
         max_acceleration: T,
@@ -62,8 +63,8 @@ impl<T: RealField + Copy> MotionLimits<T> {
 
 /// The largest factor `k` in `[0, 1]` that makes `k * (translation, rotation)` respect the
 /// bounds on the translation norm and on `|rotation|`.
-fn uniform_factor<T: RealField + Copy>(change: &Vector3<T>, max_translation: T, max_rotation: T) -> T {
-    let t = change.xy().norm();
+fn uniform_factor<T: Real>(change: &Vector3<T>, max_translation: T, max_rotation: T) -> T {
+    let t = real::norm(&change.xy());
     let r = change.z.abs();
     let mut k = T::one();
     if t > max_translation {
@@ -78,7 +79,7 @@ fn uniform_factor<T: RealField + Copy>(change: &Vector3<T>, max_translation: T, 
 /// Scales `twist` so that no wheel of `layout` exceeds `max_wheel_speed` m/s, by the rule of
 /// `priority`. Returns the limited twist and the factor applied to the part that gave way
 /// (1 when nothing was limited).
-pub fn desaturate<T: RealField + Copy, const N: usize>(
+pub fn desaturate<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     twist: &Twist<T>,
     max_wheel_speed: T,
@@ -128,13 +129,13 @@ pub fn desaturate<T: RealField + Copy, const N: usize>(
 /// acceleration itself changes at most `max_jerk dt` per tick and is bounded by
 /// `sqrt(2 max_jerk |error|)` so that it can come to rest without overshoot.
 #[derive(Clone, Debug, PartialEq)]
-pub struct TwistLimiter<T: RealField + Copy> {
+pub struct TwistLimiter<T: Real> {
     limits: MotionLimits<T>,
     reference: Vector3<T>,
     acceleration: Vector3<T>,
 }
 
-impl<T: RealField + Copy> TwistLimiter<T> {
+impl<T: Real> TwistLimiter<T> {
     /// A limiter at rest.
     pub fn new(limits: MotionLimits<T>) -> Self {
         Self { limits, reference: Vector3::zeros(), acceleration: Vector3::zeros() }
@@ -166,14 +167,14 @@ impl<T: RealField + Copy> TwistLimiter<T> {
         if let Some(jerk) = l.max_jerk {
             let two: T = nalgebra::convert(2.0);
             let jerk_rot = jerk * l.max_angular_acceleration / l.max_acceleration;
-            a_max = a_max.min((two * jerk * error.xy().norm()).sqrt());
-            alpha_max = alpha_max.min((two * jerk_rot * error.z.abs()).sqrt());
+            a_max = a_max.min(real::sqrt(two * jerk * real::norm(&error.xy())));
+            alpha_max = alpha_max.min(real::sqrt(two * jerk_rot * error.z.abs()));
             wanted *= uniform_factor(&wanted, a_max, alpha_max);
             let change = wanted - self.acceleration;
             let k = uniform_factor(&change, jerk * dt, jerk_rot * dt);
             wanted = self.acceleration + change * k;
             // Never step past the target (the only step that may break the jerk limit).
-            if (wanted * dt).norm() > error.norm() {
+            if (wanted * dt).norm_squared() > error.norm_squared() {
                 wanted = error / dt;
                 wanted *= uniform_factor(&wanted, l.max_acceleration, l.max_angular_acceleration);
             }

@@ -4,7 +4,9 @@
 //! rotation is positive. Wheel-space quantities (wheel speeds `s_i` in m/s, forces `f_i`
 //! in N) are plain `SVector<T, N>` in the order the wheels were listed.
 
-use nalgebra::{RealField, Vector3};
+use nalgebra::Vector3;
+
+use crate::real::Real;
 
 /// A planar velocity in the body frame.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -35,7 +37,7 @@ pub struct Acceleration<T> {
 
 macro_rules! planar_vector {
     ($ty:ident, $a:ident, $b:ident, $c:ident) => {
-        impl<T: RealField + Copy> $ty<T> {
+        impl<T: Real> $ty<T> {
             /// Builds it from its three components (units as the fields say).
             pub const fn new($a: T, $b: T, $c: T) -> Self {
                 Self { $a, $b, $c }

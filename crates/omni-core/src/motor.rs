@@ -6,9 +6,8 @@
 //! millisecond). Re-computing `V` every tick is the paper's Section 8 (`V1 = V0 + E`) taken
 //! to its limit: the torque stays constant as the wheel speeds up.
 
-use nalgebra::RealField;
-
 use crate::error::{Error, positive};
+use crate::real::Real;
 
 /// Parameters of one drive: motor, gearbox, wheel and encoder.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,7 +36,7 @@ pub struct DcMotor<T> {
     pub inverted: bool,
 }
 
-impl<T: RealField + Copy> DcMotor<T> {
+impl<T: Real> DcMotor<T> {
     /// Checks that every parameter is finite and positive (efficiency at most 1).
     pub fn validate(self) -> Result<Self, Error> {
         positive(self.resistance, "resistance")?;

@@ -7,9 +7,10 @@
 //! integrator stops while saturation would make it grow (conditional integration, the
 //! anti-windup that never lets the integral run away).
 
-use nalgebra::{RealField, SVector};
+use nalgebra::SVector;
 
 use crate::error::{Error, finite, positive};
+use crate::real::Real;
 
 /// Gains and limits of a [`Pid`]; validated by [`PidConfig::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,7 +28,7 @@ pub struct PidConfig<T> {
     pub output_limit: T,
 }
 
-impl<T: RealField + Copy> PidConfig<T> {
+impl<T: Real> PidConfig<T> {
     /// Validated gains: finite, non-negative, `output_limit > 0`.
     pub fn new(kp: T, ki: T, kd: T, derivative_filter: T, output_limit: T) -> Result<Self, Error> {
         for (x, what) in [(kp, "kp"), (ki, "ki"), (kd, "kd"), (derivative_filter, "derivative_filter")] {
@@ -50,14 +51,14 @@ impl<T: RealField + Copy> PidConfig<T> {
 
 /// The state of a K-dimensional PID loop. Allocation-free; `update` is a few dozen flops.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Pid<T: RealField + Copy, const K: usize> {
+pub struct Pid<T: Real, const K: usize> {
     config: PidConfig<T>,
     integral: SVector<T, K>,
     derivative: SVector<T, K>,
     last_measurement: Option<SVector<T, K>>,
 }
 
-impl<T: RealField + Copy, const K: usize> Pid<T, K> {
+impl<T: Real, const K: usize> Pid<T, K> {
     /// A loop at rest.
     pub fn new(config: PidConfig<T>) -> Self {
         Self { config, integral: SVector::zeros(), derivative: SVector::zeros(), last_measurement: None }

@@ -5,13 +5,15 @@
 //! have the fully closed forms below, corrected where the paper's print is wrong
 //! (see `docs/ERRATA.md`). All matrices are in our units: columns `(vx, vy, omega)`.
 
-use nalgebra::{RealField, SMatrix};
+use nalgebra::SMatrix;
+
+use crate::real::{self, Real};
 
 /// `(D^T D)^-1 D^T` for any `D` of rank 3; `None` when `D^T D` is exactly singular.
 ///
 /// Ill-conditioned layouts are rejected before this is called (see
 /// [`reciprocal_condition`]), so its result is always accurate where it is used.
-pub fn general<T: RealField + Copy, const N: usize>(d: &SMatrix<T, N, 3>) -> Option<SMatrix<T, 3, N>> {
+pub fn general<T: Real, const N: usize>(d: &SMatrix<T, N, 3>) -> Option<SMatrix<T, 3, N>> {
     let dt = d.transpose();
     (dt * d).try_inverse().map(|g_inv| g_inv * dt)
 }
@@ -22,10 +24,11 @@ pub fn general<T: RealField + Copy, const N: usize>(d: &SMatrix<T, N, 3>) -> Opt
 /// In our frame the columns of `D` are orthogonal, `cos(phi) (1,-1,-1,1)`,
 /// `sin(phi) (1,1,-1,-1)` and `R (1,1,1,1)`, so each row of `D+` is a column of `D`
 /// divided by its squared norm.
-pub fn symmetric4<T: RealField + Copy>(phi: T, radius: T) -> SMatrix<T, 3, 4> {
+pub fn symmetric4<T: Real>(phi: T, radius: T) -> SMatrix<T, 3, 4> {
     let four: T = nalgebra::convert(4.0);
-    let fx = (four * phi.cos()).recip();
-    let fy = (four * phi.sin()).recip();
+    let (sp, cp) = real::sin_cos(phi);
+    let fx = (four * cp).recip();
+    let fy = (four * sp).recip();
     let fw = (four * radius).recip();
     SMatrix::<T, 3, 4>::new(
         fx, -fx, -fx, fx, //
@@ -44,9 +47,9 @@ pub fn symmetric4<T: RealField + Copy>(phi: T, radius: T) -> SMatrix<T, 3, 4> {
 /// `-l, l` and `(1-k)` for `h = 1/2 - k`; both are wrong (ERRATA.md, E3).
 /// Turned into our frame (`vx = vy_p`, `vy = -vx_p`, `omega = (R omega)/R`):
 /// `[[j,-j,-l,l], [i,i,-i,-i], [k,k,h,h]/R]`.
-pub fn asymmetric4<T: RealField + Copy>(phi: T, theta: T, radius: T) -> SMatrix<T, 3, 4> {
+pub fn asymmetric4<T: Real>(phi: T, theta: T, radius: T) -> SMatrix<T, 3, 4> {
     let two: T = nalgebra::convert(2.0);
-    let (sp, cp, st, ct) = (phi.sin(), phi.cos(), theta.sin(), theta.cos());
+    let ((sp, cp), (st, ct)) = (real::sin_cos(phi), real::sin_cos(theta));
     let i = (two * (sp + st)).recip();
     let cc = two * (cp * cp + ct * ct);
     let (j, l) = (cp / cc, ct / cc);
@@ -61,21 +64,21 @@ pub fn asymmetric4<T: RealField + Copy>(phi: T, theta: T, radius: T) -> SMatrix<
 /// The reciprocal condition number `sigma_min / sigma_max` of `D` with its rotation
 /// column divided by `radius` (so all three columns are speeds in m/s and the number
 /// does not depend on the unit of length). 1 is perfect, 0 is rank deficient.
-pub fn reciprocal_condition<T: RealField + Copy, const N: usize>(d: &SMatrix<T, N, 3>, radius: T) -> T {
+pub fn reciprocal_condition<T: Real, const N: usize>(d: &SMatrix<T, N, 3>, radius: T) -> T {
     let mut scaled = *d;
     scaled.column_mut(2).unscale_mut(radius);
     let gram = scaled.transpose() * scaled;
     let eig = gram.symmetric_eigenvalues();
     let (lo, hi) = (eig.min(), eig.max());
-    if hi > T::zero() && lo > T::zero() { (lo / hi).sqrt() } else { T::zero() }
+    if hi > T::zero() && lo > T::zero() { real::sqrt(lo / hi) } else { T::zero() }
 }
 
 /// The smallest [`reciprocal_condition`] a layout may have: `max(1e-3, 64 sqrt(eps))`,
 /// i.e. 1e-3 in f64 and about 0.022 in f32. Forming `D^T D` squares the condition
 /// number, so this keeps the relative error of `D+` below about `1e-9` (f64) and `3e-4`
 /// (f32). Real robots are far better: the paper's robot at 30 degrees has `sin 30 = 0.5`.
-pub fn min_reciprocal_condition<T: RealField + Copy>() -> T {
+pub fn min_reciprocal_condition<T: Real>() -> T {
     let floor: T = nalgebra::convert(1e-3);
-    let scaled = T::default_epsilon().sqrt() * nalgebra::convert(64.0);
+    let scaled = real::sqrt(T::default_epsilon()) * nalgebra::convert(64.0);
     floor.max(scaled)
 }

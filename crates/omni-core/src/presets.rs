@@ -6,7 +6,7 @@
 //! drives at 24 V (0.942 ohm, 36 mN m/A, 265 rpm/V, from the public datasheet), gear 50:15,
 //! 4096 encoder ticks per motor turn.
 
-use nalgebra::{RealField, SVector};
+use nalgebra::SVector;
 
 use crate::allocation::AllocationMode;
 use crate::controller::{ControlMode, ControllerConfig};
@@ -17,6 +17,7 @@ use crate::limits::{MotionLimits, Priority};
 use crate::motion::Acceleration;
 use crate::motor::DcMotor;
 use crate::pid::PidConfig;
+use crate::real::Real;
 use crate::slip::SlipConfig;
 use crate::traction::traction_limits;
 
@@ -37,7 +38,7 @@ pub const MU: f64 = 0.8;
 pub const WHEEL_MASS: f64 = (1.5e-5 + (50.0 / 15.0) * (50.0 / 15.0) * 135e-7) / (0.025 * 0.025);
 
 /// The Maxon EC 45 flat 50 W at 24 V with a 50:15 gear and a 25 mm wheel.
-pub fn ec45_flat<T: RealField + Copy>() -> DcMotor<T> {
+pub fn ec45_flat<T: Real>() -> DcMotor<T> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let gear = 50.0 / 15.0;
     DcMotor {
@@ -56,7 +57,7 @@ pub fn ec45_flat<T: RealField + Copy>() -> DcMotor<T> {
 }
 
 /// The robot model, the wheels' inertia included ([`Robot::with_wheel_mass`]).
-pub fn small_size_robot<T: RealField + Copy>() -> Result<Robot<T, 4>, Error> {
+pub fn small_size_robot<T: Real>() -> Result<Robot<T, 4>, Error> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let layout = Layout::symmetric4(c(PHI_DEG.to_radians()), c(ROBOT_RADIUS))?;
     Robot::with_alpha(layout, c(MASS), c(ALPHA))?.with_wheel_mass(c(WHEEL_MASS))
@@ -65,7 +66,7 @@ pub fn small_size_robot<T: RealField + Copy>() -> Result<Robot<T, 4>, Error> {
 /// A tuned controller for [`small_size_robot`]: decoupled loops with 40 ms (translation)
 /// and 25 ms (rotation) time constants, 4 m/s^2 and 60 rad/s^2, 4 m/s at the rim,
 /// traction limits `mu m g / 4` per wheel, least-energy allocation, 100 ms command timeout.
-pub fn small_size_controller<T: RealField + Copy>(robot: &Robot<T, 4>) -> Result<ControllerConfig<T, 4>, Error> {
+pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerConfig<T, 4>, Error> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let traction: SVector<T, 4> =
         traction_limits(robot.layout(), c(MASS), c(COM_HEIGHT), c(MU), &Acceleration::zero())?;

@@ -8,12 +8,13 @@
 //! least two dimensions, and the single slipping wheel is the one whose column of `P`
 //! explains the residual: then the estimate drops that wheel.
 
-use nalgebra::{RealField, SMatrix, SVector};
+use nalgebra::{SMatrix, SVector};
 
 use crate::error::{Error, finite, positive};
 use crate::layout::Layout;
 use crate::motion::Twist;
 use crate::pinv;
+use crate::real::{self, Real};
 
 /// Settings of the [`SlipMonitor`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,7 +36,7 @@ pub struct SlipConfig<T> {
     pub residual_filter: T,
 }
 
-impl<T: RealField + Copy> SlipConfig<T> {
+impl<T: Real> SlipConfig<T> {
     /// Validated settings.
     pub fn new(
         noise_floor: T,
@@ -57,7 +58,7 @@ impl<T: RealField + Copy> SlipConfig<T> {
     }
 }
 
-impl<T: RealField + Copy> Default for SlipConfig<T> {
+impl<T: Real> Default for SlipConfig<T> {
     /// 10 cm/s floor, 12 % threshold, 3 samples on, 10 off, traction limits at 80 % on slip,
     /// 3 ms residual filter.
     fn default() -> Self {
@@ -93,7 +94,7 @@ const AMBIGUITY_SHARE: f64 = 0.75;
 
 /// The debounced slip detector and the estimator that switches to consistent speeds.
 #[derive(Clone, Debug, PartialEq)]
-pub struct SlipMonitor<T: RealField + Copy, const N: usize> {
+pub struct SlipMonitor<T: Real, const N: usize> {
     config: SlipConfig<T>,
     projector: SMatrix<T, N, N>,
     /// `D+` of the layout without wheel k (column k zero), when that still has rank 3.
@@ -107,7 +108,7 @@ pub struct SlipMonitor<T: RealField + Copy, const N: usize> {
     rms: T,
 }
 
-impl<T: RealField + Copy, const N: usize> SlipMonitor<T, N> {
+impl<T: Real, const N: usize> SlipMonitor<T, N> {
     /// A monitor for `layout` (does the heavy work: `P` and the N leave-one-out `D+`).
     pub fn new(layout: &Layout<T, N>, config: SlipConfig<T>) -> Self {
         let mut without = [None; N];
@@ -153,11 +154,11 @@ impl<T: RealField + Copy, const N: usize> SlipMonitor<T, N> {
     /// last sample, for the residual filter.
     pub fn update(&mut self, layout: &Layout<T, N>, wheel_speeds: &SVector<T, N>, dt: T) -> (SlipStatus<T>, Twist<T>) {
         let blend = dt / (self.config.residual_filter + dt);
-        let rms_now = (wheel_speeds.norm_squared() / nalgebra::convert::<f64, T>(N as f64)).sqrt();
+        let rms_now = real::sqrt(wheel_speeds.norm_squared() / nalgebra::convert::<f64, T>(N as f64));
         self.residual += (self.projector * wheel_speeds - self.residual) * blend;
         self.rms += (rms_now - self.rms) * blend;
         let r = self.residual;
-        let magnitude = r.norm();
+        let magnitude = real::norm(&r);
         let level = magnitude / self.rms.max(self.config.noise_floor);
         if level > self.config.threshold {
             self.above = self.above.saturating_add(1);

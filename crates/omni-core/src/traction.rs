@@ -4,11 +4,12 @@
 //! Accelerating shifts load between the wheels (the centre of mass sits above the floor),
 //! which the paper names as the reason slipping is "a fact of life" (Section 8).
 
-use nalgebra::{Matrix3, RealField, SVector, Vector3};
+use nalgebra::{Matrix3, SVector, Vector3};
 
 use crate::error::{Error, finite, positive};
 use crate::layout::Layout;
 use crate::motion::Acceleration;
+use crate::real::Real;
 
 /// Standard gravity, m/s^2.
 pub const GRAVITY: f64 = 9.80665;
@@ -22,7 +23,7 @@ pub const GRAVITY: f64 = 9.80665;
 /// moments `sum N_i x_i = -m h ax`, `sum N_i y_i = -m h ay`. A load that would turn
 /// negative means the wheel lifts: it is set to zero and the others carry the rest
 /// (re-solved once without it). Fails for wheels on one line (no tipping stability).
-pub fn normal_loads<T: RealField + Copy, const N: usize>(
+pub fn normal_loads<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
     com_height: T,
@@ -33,7 +34,7 @@ pub fn normal_loads<T: RealField + Copy, const N: usize>(
 
 /// [`normal_loads`] with some wheels off the floor from the start (`on_floor[i] == false`:
 /// a wheel lifted by a bump or a fault carries nothing).
-pub fn normal_loads_with<T: RealField + Copy, const N: usize>(
+pub fn normal_loads_with<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
     com_height: T,
@@ -69,7 +70,7 @@ pub fn normal_loads_with<T: RealField + Copy, const N: usize>(
 
 /// Least-norm loads on the wheels in `on_floor` meeting the selected `rows` of
 /// `[1; x; y] N = rhs` (weight, pitch, roll); `None` when they cannot all be met.
-fn solve_loads<T: RealField + Copy, const N: usize>(
+fn solve_loads<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     on_floor: &[bool; N],
     rows: [bool; 3],
@@ -102,7 +103,7 @@ fn solve_loads<T: RealField + Copy, const N: usize>(
 }
 
 /// Traction limits `mu N_i` (N) for the loads of [`normal_loads`].
-pub fn traction_limits<T: RealField + Copy, const N: usize>(
+pub fn traction_limits<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
     com_height: T,

@@ -1,6 +1,8 @@
 //! One Swedish wheel: where it touches the floor, where it drives, how its rollers sit.
 
-use nalgebra::{RealField, RowVector3, Vector2};
+use nalgebra::{RowVector3, Vector2};
+
+use crate::real::{self, Real};
 
 /// The largest roller angle magnitude accepted, in degrees. At 90 degrees the rollers
 /// would be parallel to the motor axis and the wheel could not push along any direction;
@@ -34,7 +36,7 @@ pub struct Wheel<T> {
     pub roller_angle: T,
 }
 
-impl<T: RealField + Copy> Wheel<T> {
+impl<T: Real> Wheel<T> {
     /// A wheel at `(x, y)` m driving along `drive_angle` rad, with rollers at `roller_angle` rad.
     pub fn new(x: T, y: T, drive_angle: T, roller_angle: T) -> Self {
         Self { position: Vector2::new(x, y), drive_angle, roller_angle }
@@ -44,12 +46,14 @@ impl<T: RealField + Copy> Wheel<T> {
     /// contact point lies `distance` m from the centre along it, and the wheel drives
     /// along `axis_angle + pi/2` (counter-clockwise around the robot).
     pub fn radial(axis_angle: T, distance: T, roller_angle: T) -> Self {
-        Self::new(distance * axis_angle.cos(), distance * axis_angle.sin(), axis_angle + T::frac_pi_2(), roller_angle)
+        let (s, c) = real::sin_cos(axis_angle);
+        Self::new(distance * c, distance * s, axis_angle + T::frac_pi_2(), roller_angle)
     }
 
     /// Unit drive direction `d_i`.
     pub fn drive_direction(&self) -> Vector2<T> {
-        Vector2::new(self.drive_angle.cos(), self.drive_angle.sin())
+        let (s, c) = real::sin_cos(self.drive_angle);
+        Vector2::new(c, s)
     }
 
     /// Unit motor axis `a_i`: `d_i` turned by -90 degrees.
@@ -62,7 +66,7 @@ impl<T: RealField + Copy> Wheel<T> {
     /// (the rolling constraint), because the rollers pass any motion perpendicular to
     /// their axes freely.
     pub fn effective_direction(&self) -> Vector2<T> {
-        self.drive_direction() + self.motor_axis() * self.roller_angle.tan()
+        self.drive_direction() + self.motor_axis() * real::tan(self.roller_angle)
     }
 
     /// The wheel's row of the velocity coupling matrix `D`: `[e_x, e_y, e . (-y, x)]`,

@@ -5,7 +5,7 @@
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 use omni_core::allocation::peak_ratio;
 use omni_core::limits::desaturate;
-use omni_core::odometry::{about_point, field_to_body, se2_displacement, wrap_angle};
+use omni_core::odometry::{Heading, about_point, field_to_body, se2_displacement, wrap_angle};
 use omni_core::{
     Acceleration, AllocationMode, Allocator, DcMotor, Layout, MotionLimits, Odometry, Pid, PidConfig, Pose, Priority,
     Robot, Twist, TwistLimiter, Wheel, pinv,
@@ -361,14 +361,82 @@ fn odometry_circle_and_frames() {
     let (dx, dy, dth) = se2_displacement(&t, std::f64::consts::PI / 2.0);
     assert!(dx.abs() < 1e-12 && (dy - 1.0).abs() < 1e-12 && (dth - std::f64::consts::PI).abs() < 1e-12);
     // Field-relative: heading +90 deg, "up the field" (+x world) is the robot's -y.
-    let b = field_to_body(&Twist::new(1.0, 0.0, 0.0), std::f64::consts::FRAC_PI_2);
+    let b = field_to_body(&Twist::new(1.0, 0.0, 0.0), &Heading::from_angle(std::f64::consts::FRAC_PI_2));
     assert!((b.vx).abs() < 1e-12 && (b.vy + 1.0).abs() < 1e-12);
     // Turning about a point 0.1 m ahead: the centre moves sideways.
     let c = about_point(&Twist::new(0.0f64, 0.0, 1.0), &Vector2::new(0.1, 0.0));
     assert!((c.vy + 0.1).abs() < 1e-12 && c.vx.abs() < 1e-12);
-    // Gyro fusion pulls the heading to the gyro.
+    // With gyro weight 1 the rotation comes from the gyro's rate, not the wheels'.
     let mut o = Odometry::<f64>::new(Pose::default(), 1.0);
     o.update(&Twist::new(0.0, 0.0, 1.0), 0.1, Some(0.3));
-    assert!((o.pose().heading - 0.3).abs() < 1e-12);
+    assert!((o.pose().heading - 0.03).abs() < 1e-15);
+    let mut o = Odometry::<f64>::new(Pose::default(), 0.25);
+    o.update(&Twist::new(0.0, 0.0, 1.0), 0.1, Some(0.2));
+    assert!((o.pose().heading - 0.1 * (0.75 + 0.25 * 0.2)).abs() < 1e-15);
     assert!((wrap_angle(3.5) - (3.5 - std::f64::consts::TAU)).abs() < 1e-12);
+}
+
+/// The SE(2) coefficients against their closed forms, evaluated in f64 with libm (`sin`, and
+/// `2 sin^2(t/2)` for `1 - cos t`): within a few ulps on both sides of the series' limit,
+/// and the f32 ones within a few f32 ulps of the f64 values (no cancellation in f32).
+#[test]
+fn se2_coefficients_are_exact() {
+    use omni_core::odometry::se2_coefficients;
+    let exact = |t: f64| {
+        if t == 0.0 {
+            (1.0, 0.0)
+        } else {
+            let h = (t / 2.0).sin();
+            (t.sin() / t, 2.0 * h * h / t)
+        }
+    };
+    let mut worst = (0.0f64, 0.0f64);
+    for k in -4000..=4000 {
+        let t = k as f64 * 2.5e-5 * (1.0 + (k as f64).abs() * 1e-3); // dense near 0, to +-0.3 rad
+        let (a, b) = se2_coefficients(t);
+        let (ea, eb) = exact(t);
+        worst.0 = worst.0.max((a - ea).abs() / ea.abs());
+        if eb != 0.0 {
+            worst.0 = worst.0.max((b - eb).abs() / eb.abs());
+        }
+        let (a32, b32) = se2_coefficients(t as f32);
+        let (ea32, eb32) = exact(f64::from(t as f32));
+        worst.1 = worst.1.max((f64::from(a32) - ea32).abs() / ea32.abs());
+        if eb32 != 0.0 {
+            worst.1 = worst.1.max((f64::from(b32) - eb32).abs() / eb32.abs());
+        }
+    }
+    assert!(worst.0 < 4.0 * f64::EPSILON, "f64 relative error {}", worst.0);
+    assert!(worst.1 < 4.0 * f64::from(f32::EPSILON), "f32 relative error {}", worst.1);
+}
+
+/// The heading's unit vector, turned a million times by random small angles without
+/// trigonometry, stays the cosine and sine of its angle (f32 and f64) and of unit length.
+#[test]
+fn heading_pair_stays_exact() {
+    // Bounds: unit length, pair against the accumulated angle, pair against the exact sum.
+    fn run<T: omni_core::Real>(bounds: (f64, f64, f64)) {
+        let mut h = Heading::<T>::from_angle(nalgebra::convert(0.4));
+        let mut sum = 0.4f64;
+        let mut x: u64 = 12345;
+        for _ in 0..1_000_000 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let d = ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.45) * 0.04; // -0.018..0.022 rad
+            let d: T = nalgebra::convert(d);
+            h.turn(d);
+            sum += nalgebra::try_convert::<T, f64>(d).unwrap();
+        }
+        let f = |v: T| nalgebra::try_convert::<T, f64>(v).unwrap();
+        let (c, s) = (f(h.cos()), f(h.sin()));
+        let errors = (
+            (c * c + s * s - 1.0).abs(),
+            wrap_angle(s.atan2(c) - f(h.angle())).abs(),
+            wrap_angle(s.atan2(c) - wrap_angle(sum)).abs(),
+        );
+        assert!(errors.0 < bounds.0 && errors.1 < bounds.1 && errors.2 < bounds.2, "{errors:?} vs {bounds:?}");
+    }
+    // Measured: f64 (1.1e-16, 1.8e-13, 1.1e-11); f32 (6.2e-8, 5.6e-5, 7.0e-6): in f32 the
+    // accumulated angle is the less accurate of the two, 0.003 degrees after 1,000 s at 1 kHz.
+    run::<f64>((1e-15, 1e-12, 1e-10));
+    run::<f32>((2e-7, 1e-4, 2e-5));
 }

@@ -64,7 +64,7 @@ fn run(
         let mut m = plant.wheel_speeds();
         corrupt(&mut m);
         let out =
-            ctl.step((k == 0).then(|| Command::body(cmd)), &Measurements { wheel_speeds: m, gyro_heading: None }, DT);
+            ctl.step((k == 0).then(|| Command::body(cmd)), &Measurements { wheel_speeds: m, gyro_rate: None }, DT);
         plant.advance(&out.forces, DT);
         each(&out, plant);
     }
@@ -148,15 +148,15 @@ fn invalid_samples_never_reach_the_motors() {
     for (bad, dt) in [(f64::NAN, DT), (f64::INFINITY, DT), (0.0, 0.0), (0.0, -1.0), (0.0, f64::NAN)] {
         let mut mm = m;
         mm[2] += bad;
-        let out = ctl.step(None, &Measurements { wheel_speeds: mm, gyro_heading: None }, dt);
+        let out = ctl.step(None, &Measurements { wheel_speeds: mm, gyro_rate: None }, dt);
         assert!(out.brake && out.status.faults.contains(Faults::INVALID_SAMPLE));
         assert!(out.forces.iter().chain(out.voltages.iter()).all(|x| *x == 0.0));
     }
-    let out = ctl.step(None, &Measurements { wheel_speeds: m, gyro_heading: Some(f64::NAN) }, DT);
+    let out = ctl.step(None, &Measurements { wheel_speeds: m, gyro_rate: Some(f64::NAN) }, DT);
     assert!(out.brake);
     // A NaN command is ignored; the old one stays.
     let nan_cmd = Command::body(Twist::new(f64::NAN, 0.0, 0.0));
-    let out = ctl.step(Some(nan_cmd), &Measurements { wheel_speeds: m, gyro_heading: None }, DT);
+    let out = ctl.step(Some(nan_cmd), &Measurements { wheel_speeds: m, gyro_rate: None }, DT);
     assert!(out.status.faults.contains(Faults::INVALID_COMMAND) && !out.brake);
     assert!(out.voltages.iter().all(|v| v.is_finite()));
 }
@@ -208,11 +208,8 @@ fn drives_on_without_motor_1() {
     assert!((plant.body_twist().to_vector() - cmd.to_vector()).norm() < 0.01);
     // Two motors gone: degraded, and said so.
     assert!(!ctl.set_healthy([false, true, false, true]));
-    let out = ctl.step(
-        Some(Command::body(cmd)),
-        &Measurements { wheel_speeds: plant.wheel_speeds(), gyro_heading: None },
-        DT,
-    );
+    let out =
+        ctl.step(Some(Command::body(cmd)), &Measurements { wheel_speeds: plant.wheel_speeds(), gyro_rate: None }, DT);
     assert!(out.status.faults.contains(Faults::DEGRADED) && !out.status.omnidirectional);
 }
 
@@ -223,7 +220,7 @@ fn field_relative_command() {
     let steps = 3000;
     for k in 0..steps {
         let cmd = Command::field(Twist::new(0.5, 0.0, 2.0));
-        let m = Measurements { wheel_speeds: plant.wheel_speeds(), gyro_heading: None };
+        let m = Measurements { wheel_speeds: plant.wheel_speeds(), gyro_rate: None };
         let out = ctl.step((k % 10 == 0).then_some(cmd), &m, DT);
         plant.advance(&out.forces, DT);
     }
@@ -279,7 +276,7 @@ fn traction_limits_drop_on_slip() {
     cfg.command_timeout = 10.0;
     let mut ctl = Controller::new(robot.clone(), cfg).unwrap();
     // The robot is held still while commanded to 3 m/s: the loops saturate at the traction limit.
-    let held = Measurements { wheel_speeds: SVector::<f64, 4>::zeros(), gyro_heading: None };
+    let held = Measurements { wheel_speeds: SVector::<f64, 4>::zeros(), gyro_rate: None };
     let mut out = ctl.step(Some(Command::body(Twist::new(3.0, 0.0, 0.0))), &held, DT);
     for _ in 0..200 {
         out = ctl.step(None, &held, DT);
@@ -288,7 +285,7 @@ fn traction_limits_drop_on_slip() {
     assert!(out.status.faults.contains(Faults::TRACTION_LIMITED) && !out.status.slip.slipping);
     assert!((out.forces.amax() - limit).abs() < 1e-9, "at the limit: {} vs {limit}", out.forces.amax());
     // Now wheel 1 spins (0.5 m/s it cannot have): after the debounce the limits are derated.
-    let spinning = Measurements { wheel_speeds: SVector::<f64, 4>::new(0.5, 0.0, 0.0, 0.0), gyro_heading: None };
+    let spinning = Measurements { wheel_speeds: SVector::<f64, 4>::new(0.5, 0.0, 0.0, 0.0), gyro_rate: None };
     for _ in 0..10 {
         out = ctl.step(None, &spinning, DT);
     }
@@ -337,7 +334,7 @@ proptest::proptest! {
         if least_peak { cfg.allocation = omni_core::AllocationMode::LeastPeak; }
         if per_wheel { cfg.mode = ControlMode::PerWheel; }
         let mut ctl = Controller::new(robot.clone(), cfg).unwrap();
-        let m = Measurements { wheel_speeds: SVector::<f64, 4>::from(speeds), gyro_heading: None };
+        let m = Measurements { wheel_speeds: SVector::<f64, 4>::from(speeds), gyro_rate: None };
         for k in 0..steps {
             let command = (k == 0).then(|| Command::body(Twist::new(cmd[0], cmd[1], cmd[2])));
             let out = ctl.step(command, &m, dt);

@@ -3,13 +3,14 @@
 //!
 //! The SVD pseudoinverse appears here only, as the oracle.
 
-use nalgebra::{RealField, SMatrix, SVector};
+use nalgebra::{SMatrix, SVector};
+use omni_core::Real;
 use omni_core::{Acceleration, Layout, Robot, Twist, Wheel, pinv};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
 /// Largest absolute entry of a matrix difference, relative to the larger entry (or 1).
-fn close<T: RealField + Copy, const R: usize, const C: usize>(
+fn close<T: Real, const R: usize, const C: usize>(
     what: &str,
     a: &SMatrix<T, R, C>,
     b: &SMatrix<T, R, C>,
@@ -33,7 +34,7 @@ fn arb_wheel() -> impl Strategy<Value = (f64, f64, f64, f64)> {
 
 /// Random layout whose reciprocal condition number is at least 0.05 (every real robot's
 /// is far higher), converted to the scalar `T`.
-fn arb_layout<T: RealField + Copy, const N: usize>() -> impl Strategy<Value = Layout<T, N>> {
+fn arb_layout<T: Real, const N: usize>() -> impl Strategy<Value = Layout<T, N>> {
     prop::collection::vec(arb_wheel(), N).prop_filter_map("ill-conditioned layout", |ws| {
         let mut wheels = [Wheel::new(T::zero(), T::zero(), T::zero(), T::zero()); N];
         for (w, (r, a, drive, gamma)) in wheels.iter_mut().zip(ws) {
@@ -52,9 +53,7 @@ fn arb_layout<T: RealField + Copy, const N: usize>() -> impl Strategy<Value = La
 /// `D` (phi = 0.353, R = 0.0554) it returns singular values 0.6968 and 0.1117 instead of
 /// `2 sin phi = 0.6914` and `2R = 0.1108`, a reconstruction error of 0.043 (the known
 /// nalgebra issue #1172). Jacobi rotations of column pairs are the textbook accurate SVD.
-fn svd_pinv<T: RealField + Copy, const R: usize, const C: usize>(
-    m: &SMatrix<T, R, C>,
-) -> Result<SMatrix<T, C, R>, TestCaseError> {
+fn svd_pinv<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> Result<SMatrix<T, C, R>, TestCaseError> {
     // Work on the tall orientation; pinv(A^T) = pinv(A)^T.
     if R < C {
         return svd_pinv(&m.transpose()).map(|p| p.transpose());
@@ -104,12 +103,12 @@ fn svd_pinv<T: RealField + Copy, const R: usize, const C: usize>(
     Ok(SMatrix::<T, C, R>::from_column_slice(p.as_slice()))
 }
 
-fn arb_vec<T: RealField + Copy, const K: usize>() -> impl Strategy<Value = SVector<T, K>> {
+fn arb_vec<T: Real, const K: usize>() -> impl Strategy<Value = SVector<T, K>> {
     prop::collection::vec(-3.0f64..3.0, K)
         .prop_map(|v| SVector::<T, K>::from_iterator(v.into_iter().map(nalgebra::convert::<f64, T>)))
 }
 
-fn check_pinv<T: RealField + Copy, const N: usize>(l: &Layout<T, N>, tol: f64) -> Result<(), TestCaseError> {
+fn check_pinv<T: Real, const N: usize>(l: &Layout<T, N>, tol: f64) -> Result<(), TestCaseError> {
     let d = *l.velocity_coupling();
     let p = *l.velocity_coupling_pinv();
     close("D+ D = I", &(p * d), &SMatrix::<T, 3, 3>::identity(), tol)?;
@@ -126,7 +125,7 @@ fn check_pinv<T: RealField + Copy, const N: usize>(l: &Layout<T, N>, tol: f64) -
     Ok(())
 }
 
-fn check_projector<T: RealField + Copy, const N: usize>(
+fn check_projector<T: Real, const N: usize>(
     l: &Layout<T, N>,
     v: SVector<T, 3>,
     m: SVector<T, N>,
@@ -162,7 +161,7 @@ fn check_projector<T: RealField + Copy, const N: usize>(
     Ok(())
 }
 
-fn check_dynamics<T: RealField + Copy, const N: usize>(
+fn check_dynamics<T: Real, const N: usize>(
     l: &Layout<T, N>,
     a: SVector<T, 3>,
     g: SVector<T, N>,
@@ -238,7 +237,7 @@ layout_properties! {
 }
 
 /// The paper's closed forms equal the general path and the SVD oracle for every angle.
-fn check_closed_forms<T: RealField + Copy>(phi: f64, theta: f64, r: f64, tol: f64) -> Result<(), TestCaseError> {
+fn check_closed_forms<T: Real>(phi: f64, theta: f64, r: f64, tol: f64) -> Result<(), TestCaseError> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let fail = |e: omni_core::Error| TestCaseError::fail(format!("{e}"));
     let sym = Layout::<T, 4>::symmetric4(c(phi), c(r)).map_err(fail)?;

@@ -462,7 +462,7 @@ impl PyController {
     }
 
     /// One control step. `command` is (vx, vy, omega) or None; `frame` "body" or "field".
-    #[pyo3(signature = (command, wheel_speeds, dt, frame="body", gyro_heading=None))]
+    #[pyo3(signature = (command, wheel_speeds, dt, frame="body", gyro_rate=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -470,7 +470,7 @@ impl PyController {
         wheel_speeds: Vec<f64>,
         dt: f64,
         frame: &str,
-        gyro_heading: Option<f64>,
+        gyro_rate: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let frame = match frame {
             "body" => omni_core::Frame::Body,
@@ -488,7 +488,7 @@ impl PyController {
             if wheel_speeds.len() != n {
                 return Err(error(py, "ShapeError", format!("wheel_speeds: expected {n} values, got {}", wheel_speeds.len())));
             }
-            let m = Measurements { wheel_speeds: SVector::from_column_slice(&wheel_speeds), gyro_heading };
+            let m = Measurements { wheel_speeds: SVector::from_column_slice(&wheel_speeds), gyro_rate };
             let out = c.step(cmd, &m, dt);
             let st = out.status;
             d.set_item("forces", out.forces.as_slice().to_vec().into_pyarray(py))?;

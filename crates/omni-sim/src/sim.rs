@@ -296,7 +296,7 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         if fresh {
             cmd = source.at(t, plant.position, plant.heading);
         }
-        let out = controller.step(fresh.then_some(cmd), &Measurements { wheel_speeds: sample, gyro_heading: None }, dt);
+        let out = controller.step(fresh.then_some(cmd), &Measurements { wheel_speeds: sample, gyro_rate: None }, dt);
         voltages.copy_from(&out.voltages);
 
         // The plant between two ticks, the controller's voltages held.
@@ -315,7 +315,9 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         // The pose that following the commanded twist exactly would give.
         let body_cmd = match cmd.frame {
             omni_core::Frame::Body => cmd.twist,
-            omni_core::Frame::Field => omni_core::odometry::field_to_body(&cmd.twist, ideal.1),
+            omni_core::Frame::Field => {
+                omni_core::odometry::field_to_body(&cmd.twist, &omni_core::odometry::Heading::from_angle(ideal.1))
+            }
         };
         let (dx, dy, dth) = se2_displacement(&body_cmd, dt);
         let (sn, cs) = ideal.1.sin_cos();
@@ -325,7 +327,10 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         if tick % s.sim.log_every.max(1) as usize == 0 {
             let cmd_body = match cmd.frame {
                 omni_core::Frame::Body => cmd.twist,
-                omni_core::Frame::Field => omni_core::odometry::field_to_body(&cmd.twist, plant.heading),
+                omni_core::Frame::Field => omni_core::odometry::field_to_body(
+                    &cmd.twist,
+                    &omni_core::odometry::Heading::from_angle(plant.heading),
+                ),
             };
             let cross_track = source.leg().map_or(f64::NAN, |(a, b)| {
                 let ab = b - a;

@@ -67,7 +67,7 @@ class Controller:
         wheel_speeds: list[float],
         dt: float,
         frame: str = "body",
-        gyro_heading: float | None = None,
+        gyro_rate: float | None = None,
     ) -> dict[str, object]: ...
 
 def load_scenario(path: str) -> str: ...

@@ -148,7 +148,7 @@ class Controller:
         wheel_speeds: Any,
         dt: float,
         frame: str = "body",
-        gyro_heading: float | None = None,
+        gyro_rate: float | None = None,
     ) -> dict[str, Any]:
         """One control step: ``command`` is a twist (vx, vy, omega) or None (no new command
         this tick); ``wheel_speeds`` the measured rim speeds (m/s). NaN or infinity in the
@@ -163,4 +163,4 @@ class Controller:
             if c.shape != (3,):
                 raise ShapeError(f"command: expected (vx, vy, omega), got shape {np.shape(command)}")
             cmd = (float(c[0]), float(c[1]), float(c[2]))
-        return self._inner.step(cmd, list(m), float(dt), frame, gyro_heading)
+        return self._inner.step(cmd, list(m), float(dt), frame, gyro_rate)
