@@ -17,8 +17,8 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::dynamics::Robot;
 use crate::motion::Acceleration;
-use crate::pinv;
 use crate::real::Real;
+use crate::{pinv, sym3};
 
 /// How forces are chosen among all that give the wanted acceleration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -94,7 +94,8 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         self.omnidirectional = rcond >= pinv::min_reciprocal_condition::<T>();
         let gram: Matrix3<T> = cs * cs.transpose();
         let inverse = if self.omnidirectional { gram.try_inverse() } else { None };
-        let gram_pinv = inverse.unwrap_or_else(|| symmetric_pinv(&gram));
+        let floor = pinv::min_reciprocal_condition::<T>() * pinv::min_reciprocal_condition::<T>();
+        let gram_pinv = inverse.unwrap_or_else(|| sym3::psd_pseudoinverse(&gram, floor));
         self.allocation = cs.transpose() * gram_pinv * Matrix3::from_diagonal(&s);
     }
 
@@ -136,22 +137,6 @@ impl<T: Real, const N: usize> Allocator<T, N> {
 /// `max_i |f_i| / limit_i`.
 pub fn peak_ratio<T: Real, const N: usize>(forces: &SVector<T, N>, limits: &SVector<T, N>) -> T {
     forces.iter().zip(limits.iter()).fold(T::zero(), |m, (f, l)| m.max(f.abs() / *l))
-}
-
-/// Pseudoinverse of a symmetric positive semi-definite 3x3 matrix by its eigenvalues,
-/// dropping those below `min_reciprocal_condition^2` of the largest (only used for a
-/// degraded robot, when the mask changes).
-fn symmetric_pinv<T: Real>(g: &Matrix3<T>) -> Matrix3<T> {
-    let eig = g.symmetric_eigen();
-    let floor = eig.eigenvalues.max() * pinv::min_reciprocal_condition::<T>().powi(2);
-    let mut out = Matrix3::zeros();
-    for (k, lambda) in eig.eigenvalues.iter().enumerate() {
-        if *lambda > floor && *lambda > T::zero() {
-            let v = eig.eigenvectors.column(k);
-            out += v * v.transpose() / *lambda;
-        }
-    }
-    out
 }
 
 /// The forces of least peak `max |f_i| / limit_i` with `C f = a`, over the wheels in

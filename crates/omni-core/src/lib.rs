@@ -59,6 +59,7 @@ pub mod pinv;
 pub mod presets;
 pub mod real;
 pub mod slip;
+pub mod sym3;
 pub mod traction;
 pub mod wheel;
 

@@ -68,8 +68,7 @@ pub fn reciprocal_condition<T: Real, const N: usize>(d: &SMatrix<T, N, 3>, radiu
     let mut scaled = *d;
     scaled.column_mut(2).unscale_mut(radius);
     let gram = scaled.transpose() * scaled;
-    let eig = gram.symmetric_eigenvalues();
-    let (lo, hi) = (eig.min(), eig.max());
+    let [hi, _, lo] = crate::sym3::eigenvalues(&gram);
     if hi > T::zero() && lo > T::zero() { real::sqrt(lo / hi) } else { T::zero() }
 }
 
