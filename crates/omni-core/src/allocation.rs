@@ -17,7 +17,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::dynamics::Robot;
 use crate::motion::Acceleration;
-use crate::real::Real;
+use crate::real::{self, Real};
 use crate::{pinv, sym3};
 
 /// How forces are chosen among all that give the wanted acceleration.
@@ -59,6 +59,57 @@ pub struct Allocator<T: Real, const N: usize> {
     radius: T,
     healthy: [bool; N],
     omnidirectional: bool,
+    /// The zonotope's facet normals for least peak, for the current mask.
+    facets: Facets<T, N>,
+}
+
+/// The facet normals of the zonotope `{C_h f}`, which do not depend on the limits: scaling
+/// a generator `c_k` by its limit `l_k` scales the cross products, not their directions.
+/// Computed when the mask changes, so least peak needs no square root per tick.
+#[derive(Clone, Debug, PartialEq)]
+struct Facets<T: Real, const N: usize> {
+    /// `pair[i][j]` (i < j, both healthy, not parallel): the unit normal of the plane of
+    /// columns i and j.
+    pair: [[Option<Vector3<T>>; N]; N],
+    /// `dots[i][j][k] = pair[i][j] . c_k`.
+    dots: [[SVector<T, N>; N]; N],
+    /// `|c_k|` (zero for failed motors).
+    length: SVector<T, N>,
+}
+
+/// Two directions are taken as parallel, and a column as lying in a plane, within this many
+/// units of the scalar's precision (relative): the rounding of a cross product and a dot
+/// product of exact data stays well inside it, in f32 as in f64.
+const PLANE_TOLERANCE: f64 = 64.0;
+
+fn plane_tolerance<T: Real>() -> T {
+    T::default_epsilon() * nalgebra::convert(PLANE_TOLERANCE)
+}
+
+impl<T: Real, const N: usize> Facets<T, N> {
+    fn new(c: &SMatrix<T, 3, N>, healthy: &[bool; N]) -> Self {
+        let tol = plane_tolerance::<T>();
+        let length = SVector::<T, N>::from_fn(|k, _| real::sqrt(c.column(k).norm_squared()));
+        let mut pair = [[None; N]; N];
+        let mut dots = [[SVector::<T, N>::zeros(); N]; N];
+        for (i, (row, drow)) in pair.iter_mut().zip(dots.iter_mut()).enumerate() {
+            for (j, (slot, dslot)) in row.iter_mut().zip(drow.iter_mut()).enumerate().skip(i + 1) {
+                let (Some(&li), Some(&lj), Some(&hi), Some(&hj)) =
+                    (length.get(i), length.get(j), healthy.get(i), healthy.get(j))
+                else {
+                    continue;
+                };
+                let n = c.column(i).cross(&c.column(j));
+                let len = real::sqrt(n.norm_squared());
+                if hi && hj && len > tol * li * lj {
+                    let n = n / len;
+                    *dslot = SVector::<T, N>::from_fn(|k, _| n.dot(&c.column(k)));
+                    *slot = Some(n);
+                }
+            }
+        }
+        Self { pair, dots, length }
+    }
 }
 
 impl<T: Real, const N: usize> Allocator<T, N> {
@@ -71,6 +122,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
             radius: robot.layout().radius(),
             healthy: [true; N],
             omnidirectional: true,
+            facets: Facets::new(robot.force_coupling(), &[true; N]),
         };
         a.set_healthy([true; N]);
         a
@@ -97,6 +149,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         let floor = pinv::min_reciprocal_condition::<T>() * pinv::min_reciprocal_condition::<T>();
         let gram_pinv = inverse.unwrap_or_else(|| sym3::psd_pseudoinverse(&gram, floor));
         self.allocation = cs.transpose() * gram_pinv * Matrix3::from_diagonal(&s);
+        self.facets = Facets::new(&self.c, &healthy);
     }
 
     /// The healthy-motor mask.
@@ -118,16 +171,21 @@ impl<T: Real, const N: usize> Allocator<T, N> {
     pub fn allocate(&self, wanted: &Acceleration<T>, limits: &SVector<T, N>, mode: AllocationMode) -> Allocation<T, N> {
         let a = wanted.to_vector();
         let least_energy = self.allocation * a;
-        let forces = match mode {
-            AllocationMode::LeastPeak if self.omnidirectional => {
-                min_peak(&self.c, &self.healthy, limits, &a).map_or(least_energy, |f| {
-                    // Polish away rounding so that C f = a holds to the last bit we can.
-                    f + self.allocation * (a - self.c * f)
-                })
+        let mut forces = least_energy;
+        let mut peak = peak_ratio(&forces, limits);
+        if mode == AllocationMode::LeastPeak
+            && self.omnidirectional
+            && let Some(f) = self.min_peak(limits, &a)
+        {
+            // Polish away rounding so that C f = a holds to the last bit we can.
+            let f = f + self.allocation * (a - self.c * f);
+            // Never worse than least energy, even by rounding (where the optimum is unique,
+            // as with three motors, both are the same forces).
+            let p = peak_ratio(&f, limits);
+            if p < peak {
+                (forces, peak) = (f, p);
             }
-            _ => least_energy,
-        };
-        let peak = peak_ratio(&forces, limits);
+        }
         let scale = if peak > T::one() { peak.recip() } else { T::one() };
         let forces = forces * scale;
         Allocation { forces, achieved: Acceleration::from_vector(&(self.c * forces)), scale, peak }
@@ -139,93 +197,107 @@ pub fn peak_ratio<T: Real, const N: usize>(forces: &SVector<T, N>, limits: &SVec
     forces.iter().zip(limits.iter()).fold(T::zero(), |m, (f, l)| m.max(f.abs() / *l))
 }
 
-/// The forces of least peak `max |f_i| / limit_i` with `C f = a`, over the wheels in
-/// `live`; `None` when the live columns do not span three dimensions.
-///
-/// In the scaled generators `g_i = limit_i c_i` the question is the gauge `t` of `a` in the
-/// zonotope `Z = {sum u_i g_i : |u_i| <= 1}`: `t = max_n (n . a) / sum |n . g_i|` over the
-/// facet normals `n = g_i x g_j`. On the optimal facet every generator off its plane sits
-/// at `u_i = t sign(n . g_i)`; the rest solve the same problem one dimension lower (edge
-/// normals in the plane, then a line), which stays within `t`.
-fn min_peak<T: Real, const N: usize>(
-    c: &SMatrix<T, 3, N>,
-    live: &[bool; N],
-    limits: &SVector<T, N>,
-    a: &Vector3<T>,
-) -> Option<SVector<T, N>> {
-    let mut g = [Vector3::<T>::zeros(); N];
-    let mut free = [false; N];
-    for k in 0..N {
-        if let (Some(gk), Some(&ok), Some(&l)) = (g.get_mut(k), live.get(k), limits.get(k)) {
-            *gk = c.column(k) * l;
-            if let Some(fk) = free.get_mut(k) {
-                *fk = ok && gk.norm() > T::zero();
-            }
-        }
-    }
-    let tol = T::default_epsilon().sqrt();
-    let mut u = SVector::<T, N>::zeros();
-    let mut residual = *a;
-    // Level 3: facet normals. Level 2: edge normals within the facet. Level 1: the line.
-    let mut plane_normal: Option<Vector3<T>> = None;
-    for level in [3u8, 2, 1] {
-        let normals = |i: usize, j: usize| -> Option<Vector3<T>> {
-            let (gi, gj) = (g.get(i)?, g.get(j)?);
-            match (level, plane_normal) {
-                (3, _) if j > i => Some(gi.cross(gj)),
-                (2, Some(nu)) if i == j => Some(nu.cross(gi)),
-                (1, _) if i == j => Some(*gi),
-                _ => None,
-            }
-        };
-        let mut best: Option<(T, Vector3<T>)> = None;
-        for i in (0..N).filter(|&i| free.get(i) == Some(&true)) {
-            for j in (0..N).filter(|&j| free.get(j) == Some(&true)) {
-                let Some(n) = normals(i, j) else { continue };
-                let nn = n.norm();
-                if nn <= tol * tol {
-                    continue;
-                }
-                let n = n / nn;
-                let support = (0..N)
-                    .filter(|&k| free.get(k) == Some(&true))
-                    .filter_map(|k| g.get(k))
-                    .fold(T::zero(), |s, gk| s + n.dot(gk).abs());
-                if support <= T::zero() {
-                    continue;
-                }
-                let value = n.dot(&residual).abs() / support;
-                if best.is_none_or(|(b, _)| value > b) {
-                    best = Some((value, if n.dot(&residual) < T::zero() { -n } else { n }));
+impl<T: Real, const N: usize> Allocator<T, N> {
+    /// The forces of least peak `max |f_i| / limit_i` with `C_h f = a`; `None` when no
+    /// facet exists (the healthy columns do not span three dimensions).
+    ///
+    /// In the scaled generators `g_k = l_k c_k` the least peak is the gauge `t` of `a` in the
+    /// zonotope `Z = {sum u_k g_k : |u_k| <= 1}`: `t = max_n |n . a| / sum_k l_k |n . c_k|`
+    /// over its facet normals `n`, the normals of the planes of column pairs. On the optimal
+    /// facet every generator off its plane sits at `u_k = t sign(n . g_k)`; the generators in
+    /// the plane solve the same problem one dimension lower (in-plane normals `n x c_k`),
+    /// and what is left lies on a line, where all take one magnitude. Exact for any N.
+    fn min_peak(&self, limits: &SVector<T, N>, a: &Vector3<T>) -> Option<SVector<T, N>> {
+        let f = &self.facets;
+        let tol = plane_tolerance::<T>();
+        // Level 3: the optimal facet.
+        let mut best: Option<(T, usize, usize)> = None;
+        for (i, (row, drow)) in f.pair.iter().zip(f.dots.iter()).enumerate() {
+            for (j, (n, dots)) in row.iter().zip(drow.iter()).enumerate().skip(i + 1) {
+                let Some(n) = n else { continue };
+                let support = dots.iter().zip(limits.iter()).fold(T::zero(), |s, (d, l)| s + d.abs() * *l);
+                if support > T::zero() {
+                    let value = n.dot(a).abs() / support;
+                    if best.is_none_or(|(b, _, _)| value > b) {
+                        best = Some((value, i, j));
+                    }
                 }
             }
         }
-        let Some((t, n)) = best else {
-            if level == 3 {
-                return None;
+        let (t, i, j) = best?;
+        let n = *f.pair.get(i)?.get(j)?.as_ref()?;
+        let dots = f.dots.get(i)?.get(j)?;
+        let side = if n.dot(a) >= T::zero() { T::one() } else { -T::one() };
+        let mut u = SVector::<T, N>::zeros();
+        let mut free = [false; N];
+        let mut residual = *a;
+        for (k, ((uk, fk), (d, len))) in
+            u.iter_mut().zip(free.iter_mut()).zip(dots.iter().zip(f.length.iter())).enumerate()
+        {
+            if *len <= T::zero() {
+                continue; // a failed motor
             }
-            break;
-        };
-        // Generators off the optimal facet (level 3), edge (2) or on the line (1) take bounds.
-        for k in 0..N {
-            let (Some(gk), Some(fk), Some(uk)) = (g.get(k), free.get_mut(k), u.get_mut(k)) else { continue };
-            let along = n.dot(gk);
-            if *fk && (level == 1 || along.abs() > tol * gk.norm()) {
-                *uk = if along >= T::zero() { t } else { -t };
-                residual -= gk * *uk;
-                *fk = false;
+            if k != i && k != j && d.abs() > tol * *len {
+                *uk = if *d * side > T::zero() { t } else { -t };
+                residual -= self.c.column(k) * (*uk * limits.get(k).copied().unwrap_or_else(T::zero));
+            } else {
+                *fk = true;
             }
         }
-        if level == 3 {
-            plane_normal = Some(n);
+        // Level 2: in the facet's plane, the in-plane normal n x c_k of the optimal edge.
+        residual -= n * n.dot(&residual);
+        let mut best: Option<(T, usize, Vector3<T>)> = None;
+        for (k, _) in free.iter().enumerate().filter(|(_, fr)| **fr) {
+            let m = n.cross(&self.c.column(k));
+            let support = self.support(&m, limits, &free);
+            if support > T::zero() {
+                let value = m.dot(&residual).abs() / support;
+                if best.is_none_or(|(b, _, _)| value > b) {
+                    best = Some((value, k, m));
+                }
+            }
         }
-        if !free.iter().any(|f| *f) {
-            break;
+        if let Some((t2, edge, m)) = best {
+            let side = if m.dot(&residual) >= T::zero() { T::one() } else { -T::one() };
+            let m_len2 = m.norm_squared();
+            let mut assigned = SVector::<T, N>::zeros();
+            for (k, ((uk, fk), (len, l))) in
+                u.iter_mut().zip(free.iter_mut()).zip(f.length.iter().zip(limits.iter())).enumerate()
+            {
+                let ck = self.c.column(k);
+                let along = m.dot(&ck);
+                // |m . c_k| > tol |m| |c_k|, squared: no square root.
+                if *fk && k != edge && along * along > tol * tol * m_len2 * *len * *len {
+                    *uk = if along * side > T::zero() { t2 } else { -t2 };
+                    *fk = false;
+                    if let Some(x) = assigned.get_mut(k) {
+                        *x = *uk * *l;
+                    }
+                }
+            }
+            residual -= self.c * assigned;
+            // Level 1: the rest is parallel to the edge's column: one magnitude for all.
+            let e = self.c.column(edge).into_owned();
+            let support = self.support(&e, limits, &free);
+            if support > T::zero() {
+                let alpha = e.dot(&residual) / support;
+                for (k, (uk, fk)) in u.iter_mut().zip(free.iter()).enumerate() {
+                    if *fk {
+                        let d = e.dot(&self.c.column(k));
+                        *uk = if d >= T::zero() { alpha } else { -alpha };
+                    }
+                }
+            }
         }
+        Some(u.component_mul(limits))
     }
-    let mut forces = SVector::<T, N>::zeros();
-    for ((f, uk), l) in forces.iter_mut().zip(u.iter()).zip(limits.iter()) {
-        *f = *uk * *l;
+
+    /// `sum over the free k of l_k |v . c_k|`.
+    fn support(&self, v: &Vector3<T>, limits: &SVector<T, N>, free: &[bool; N]) -> T {
+        self.c
+            .column_iter()
+            .zip(limits.iter().zip(free))
+            .filter(|(_, (_, fr))| **fr)
+            .fold(T::zero(), |s, (ck, (l, _))| s + v.dot(&ck).abs() * *l)
     }
-    Some(forces)
 }
