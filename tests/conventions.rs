@@ -65,17 +65,29 @@ fn rank_deficient_layouts_are_rejected() {
 
 #[test]
 fn bad_numbers_are_rejected() {
-    assert_eq!(Layout::<f64, 4>::symmetric4(f64::NAN, 0.08).unwrap_err(), Error::NonFinite { what: "phi" });
-    assert_eq!(Layout::<f64, 4>::symmetric4(0.5, -1.0).unwrap_err(), Error::NonPositive { what: "robot radius" });
-    assert_eq!(Layout::<f64, 4>::mecanum(0.0, 0.2).unwrap_err(), Error::NonPositive { what: "half_length" });
+    assert_eq!(
+        Layout::<f64, 4>::symmetric4(f64::NAN, 0.08).unwrap_err(),
+        Error::NonFinite { what: "phi", wheel: None }
+    );
+    assert_eq!(
+        Layout::<f64, 4>::symmetric4(0.5, -1.0).unwrap_err(),
+        Error::NonPositive { what: "robot radius", wheel: None }
+    );
+    assert_eq!(
+        Layout::<f64, 4>::mecanum(0.0, 0.2).unwrap_err(),
+        Error::NonPositive { what: "half_length", wheel: None }
+    );
     let w = Wheel::new(0.1, 0.0, 1.0, 0.0);
     let bad = Wheel::new(0.0, 0.1, 0.0, 1.5); // 86 degrees
     assert_eq!(Layout::from_wheels([w, w, bad]).unwrap_err(), Error::RollerAngle { wheel: 2 });
     let inf = Wheel::new(f64::INFINITY, 0.0, 1.0, 0.0);
     assert!(matches!(Layout::from_wheels([w, w, inf]).unwrap_err(), Error::NonFinite { .. }));
     let l = Layout::<f64, 3>::regular(0.1, 0.0).unwrap();
-    assert_eq!(Robot::with_alpha(l.clone(), 2.5, 0.0).unwrap_err(), Error::NonPositive { what: "alpha" });
-    assert_eq!(Robot::with_inertia(l.clone(), f64::NAN, 1.0).unwrap_err(), Error::NonFinite { what: "mass" });
+    assert_eq!(Robot::with_alpha(l.clone(), 2.5, 0.0).unwrap_err(), Error::NonPositive { what: "alpha", wheel: None });
+    assert_eq!(
+        Robot::with_inertia(l.clone(), f64::NAN, 1.0).unwrap_err(),
+        Error::NonFinite { what: "mass", wheel: None }
+    );
     assert!(l.effective_motors(f64::NAN).is_err());
     assert!(l.top_speed(0.0, 0.0).is_err());
     assert!(!l.is_consistent(&Vector3::new(f64::NAN, 0.0, 0.0), 1.0));

@@ -21,15 +21,15 @@ use nalgebra::{SVector, Vector1, Vector2};
 
 use crate::allocation::{AllocationMode, Allocator, peak_ratio};
 use crate::dynamics::Robot;
-use crate::error::{Error, finite, positive};
+use crate::error::{Error, in_range, positive};
 use crate::limits::{MotionLimits, TwistLimiter, desaturate};
 use crate::motion::{Acceleration, Twist};
-use crate::motor::DcMotor;
+use crate::motor::{DcMotor, VoltageModel};
 use crate::odometry::{Odometry, Pose, about_point, field_to_body};
-use crate::pid::{Pid, PidConfig};
+use crate::pid::{Pid, PidConfig, pid_fields};
 use crate::real::Real;
 use crate::slip::{SlipConfig, SlipMonitor, SlipStatus};
-use crate::traction::traction_limits;
+use crate::traction::LoadTransferModel;
 
 /// Which velocity controller runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -175,7 +175,47 @@ pub struct Output<T: Real, const N: usize> {
     pub status: Status<T>,
 }
 
-/// The controller's settings.
+/// What a believable sample looks like. A sample outside these bounds is not a measurement
+/// but a glitch (a corrupted encoder read, a timer that jumped): it is rejected like a NaN,
+/// with [`Faults::INVALID_SAMPLE`] and the safe output, and no state is updated from it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Plausibility<T> {
+    /// Largest believable rim speed, m/s.
+    pub max_wheel_speed: T,
+    /// Largest believable time between two samples, s.
+    pub max_dt: T,
+    /// Largest believable gyro rate, rad/s.
+    pub max_gyro_rate: T,
+}
+
+/// The default plausible rim speed, as a multiple of the wheel-speed limit: a wheel spun
+/// free by slip may exceed the limit, four times the limit it cannot.
+pub const PLAUSIBLE_SPEED_FACTOR: f64 = 4.0;
+
+impl<T: Real> Plausibility<T> {
+    /// The default bounds for `limits`: rim speeds up to [`PLAUSIBLE_SPEED_FACTOR`] times the
+    /// wheel-speed limit, samples at most 0.1 s apart, gyro rates up to 40 rad/s (a 2000
+    /// degree/s MEMS gyro's range).
+    pub fn for_limits(limits: &MotionLimits<T>) -> Self {
+        Self {
+            max_wheel_speed: limits.max_wheel_speed * nalgebra::convert(PLAUSIBLE_SPEED_FACTOR),
+            max_dt: nalgebra::convert(0.1),
+            max_gyro_rate: nalgebra::convert(40.0),
+        }
+    }
+
+    /// Checks that every bound is finite and strictly positive.
+    pub fn validate(&self) -> Result<(), Error> {
+        positive(self.max_wheel_speed, "plausibility.max_wheel_speed")?;
+        positive(self.max_dt, "plausibility.max_dt")?;
+        positive(self.max_gyro_rate, "plausibility.max_gyro_rate")?;
+        Ok(())
+    }
+}
+
+/// The controller's settings. [`Controller::new`] checks every field
+/// ([`ControllerConfig::validate`]); nothing out of range is ever silently used.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerConfig<T: Real, const N: usize> {
     /// Which velocity controller runs.
@@ -186,16 +226,18 @@ pub struct ControllerConfig<T: Real, const N: usize> {
     pub rotation: PidConfig<T>,
     /// Per-wheel speed loop of [`ControlMode::PerWheel`] (outputs N).
     pub wheel: PidConfig<T>,
-    /// The translation loop runs every this many ticks (the paper's `dt`).
+    /// The translation loop runs every this many ticks (the paper's `dt`), at least 1.
     pub translation_every: u16,
-    /// The rotation loop runs every this many ticks (the paper's `dt'`).
+    /// The rotation loop runs every this many ticks (the paper's `dt'`), at least 1.
     pub rotation_every: u16,
     /// Limits on the reference motion.
     pub limits: MotionLimits<T>,
-    /// Per-wheel traction limits, N (`mu N_i`; see [`crate::traction::traction_limits`]).
+    /// Per-wheel traction limits of the rim force, N (`mu N_i cos(gamma_i)`; see
+    /// [`crate::traction::traction_limits`]).
     pub traction_limits: SVector<T, N>,
     /// When given, the traction limits follow the load transfer of the last allocated
-    /// acceleration instead (`mu N_i(a)`; a lifted wheel keeps a tenth of the mean limit).
+    /// acceleration instead (`mu N_i(a) cos(gamma_i)`; a lifted wheel keeps a tenth of the
+    /// mean limit).
     pub load_transfer: Option<LoadTransfer<T>>,
     /// How forces are allocated.
     pub allocation: AllocationMode,
@@ -207,6 +249,38 @@ pub struct ControllerConfig<T: Real, const N: usize> {
     pub command_timeout: T,
     /// Share of the odometry's rotation taken from the gyro rate, `[0, 1]`.
     pub gyro_weight: T,
+    /// What a believable sample looks like.
+    pub plausibility: Plausibility<T>,
+}
+
+impl<T: Real, const N: usize> ControllerConfig<T, N> {
+    /// Checks every setting; the error names the first field out of range (and its wheel).
+    pub fn validate(&self) -> Result<(), Error> {
+        self.translation.check(&pid_fields!("translation."))?;
+        self.rotation.check(&pid_fields!("rotation."))?;
+        self.wheel.check(&pid_fields!("wheel."))?;
+        for (n, what) in [(self.translation_every, "translation_every"), (self.rotation_every, "rotation_every")] {
+            if n == 0 {
+                return Err(Error::OutOfRange { what, wheel: None, min: 1.0, max: f64::from(u16::MAX) });
+            }
+        }
+        self.limits.validate()?;
+        for (k, l) in self.traction_limits.iter().enumerate() {
+            positive(*l, "traction_limits").map_err(|e| e.at_wheel(k))?;
+        }
+        if let Some(lt) = self.load_transfer {
+            positive(lt.mu, "load_transfer.mu")?;
+            in_range(lt.com_height, "load_transfer.com_height", 0.0, f64::INFINITY)?;
+        }
+        for (k, m) in self.motors.iter().enumerate() {
+            m.validate().map_err(|e| e.at_wheel(k))?;
+        }
+        self.slip.validate()?;
+        positive(self.command_timeout, "command_timeout")?;
+        in_range(self.gyro_weight, "gyro_weight", 0.0, 1.0)?;
+        self.plausibility.validate()?;
+        Ok(())
+    }
 }
 
 /// The data for traction limits that follow the load transfer (Section 8: acceleration
@@ -219,6 +293,10 @@ pub struct LoadTransfer<T> {
     /// Height of the centre of mass above the floor, m.
     pub com_height: T,
 }
+
+/// A command whose speeds exceed the wheel-speed limit by this factor is a corrupted packet,
+/// not a request for full speed: it is rejected (a merely too fast command is desaturated).
+pub const IMPLAUSIBLE_COMMAND_FACTOR: f64 = 1000.0;
 
 /// The control loop state. `step` allocates nothing and never panics.
 #[derive(Clone, Debug)]
@@ -238,33 +316,32 @@ pub struct Controller<T: Real, const N: usize> {
     translation_out: Vector2<T>,
     rotation_out: T,
     estimate: Twist<T>,
-    /// The acceleration the last step allocated (for the load-transfer estimate).
+    /// The inertial acceleration the last step allocated (for the load-transfer estimate).
     last_acceleration: Acceleration<T>,
     /// Per-wheel force the current limit allows (N), fixed by the motors.
     motor_limits: SVector<T, N>,
     /// The least traction limit a wheel keeps (a tenth of the mean configured one).
     limit_floor: T,
+    /// Each drive's voltage equation.
+    voltage: [VoltageModel<T>; N],
+    /// The load transfer, prepared.
+    load_model: Option<LoadTransferModel<T, N>>,
+    /// Largest plausible commanded speed (m/s), turn rate (rad/s) and centre offset (m).
+    command_bounds: (T, T, T),
 }
 
 impl<T: Real, const N: usize> Controller<T, N> {
-    /// A controller at rest for `robot`, after validating `config`.
+    /// A controller at rest for `robot`, after validating `config` (every field: see
+    /// [`ControllerConfig::validate`]).
     pub fn new(robot: Robot<T, N>, config: ControllerConfig<T, N>) -> Result<Self, Error> {
-        positive(config.command_timeout, "command_timeout")?;
-        finite(config.gyro_weight, "gyro_weight")?;
-        for l in config.traction_limits.iter() {
-            positive(*l, "traction limit")?;
-        }
-        for m in config.motors {
-            m.validate()?;
-        }
-        if let Some(lt) = config.load_transfer {
-            positive(lt.mu, "mu")?;
-            finite(lt.com_height, "com_height")?;
-        }
-        if config.translation_every == 0 || config.rotation_every == 0 {
-            return Err(Error::NonPositive { what: "loop period in ticks" });
-        }
+        config.validate()?;
         let layout = robot.layout();
+        let load_model = match config.load_transfer {
+            Some(lt) => Some(LoadTransferModel::new(layout, robot.mass(), lt.com_height, lt.mu)?),
+            None => None,
+        };
+        let factor: T = nalgebra::convert(IMPLAUSIBLE_COMMAND_FACTOR);
+        let speed = config.limits.max_wheel_speed * factor;
         Ok(Self {
             allocator: Allocator::new(&robot),
             slip: SlipMonitor::new(layout, config.slip),
@@ -282,11 +359,13 @@ impl<T: Real, const N: usize> Controller<T, N> {
             last_acceleration: Acceleration::zero(),
             motor_limits: SVector::from_fn(|k, _| config.motors.get(k).map_or(T::zero(), |m| m.force_limit())),
             limit_floor: config.traction_limits.mean() * nalgebra::convert::<f64, T>(0.1),
+            voltage: config.motors.map(|m| m.voltage_model()),
+            load_model,
+            command_bounds: (speed, speed / layout.radius(), layout.radius() * factor),
             robot,
             config,
         })
     }
-
     /// The robot model.
     pub fn robot(&self) -> &Robot<T, N> {
         &self.robot
@@ -300,6 +379,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
     /// Declares which motors give torque (Section 11). Rebuilds the allocation from the
     /// healthy columns by the closed-form 3x3 inverse; returns whether the robot is still
     /// omnidirectional. Encoders of failed motors keep counting for the estimate.
+    #[must_use = "false means the robot can no longer drive in every direction"]
     pub fn set_healthy(&mut self, healthy: [bool; N]) -> bool {
         self.allocator.set_healthy(healthy);
         self.allocator.is_omnidirectional()
@@ -320,22 +400,45 @@ impl<T: Real, const N: usize> Controller<T, N> {
         self.odometry.pose()
     }
 
+    /// True for a command with finite, plausible numbers (see [`IMPLAUSIBLE_COMMAND_FACTOR`]).
+    fn command_ok(&self, cmd: &Command<T>) -> bool {
+        let (speed, turn, offset) = self.command_bounds;
+        let t = &cmd.twist;
+        let c = &cmd.center_of_rotation;
+        // `x.abs() <= bound` is false for NaN, so this also rejects every non-finite number.
+        t.vx.abs() <= speed
+            && t.vy.abs() <= speed
+            && t.omega.abs() <= turn
+            && c.x.abs() <= offset
+            && c.y.abs() <= offset
+    }
+
+    /// True for a sample with a plausible `dt` and plausible, finite measurements.
+    fn sample_ok(&self, m: &Measurements<T, N>, dt: T) -> bool {
+        let p = &self.config.plausibility;
+        dt > T::zero()
+            && dt <= p.max_dt
+            && m.wheel_speeds.iter().all(|s| s.abs() <= p.max_wheel_speed)
+            && m.gyro_rate.is_none_or(|g| g.abs() <= p.max_gyro_rate)
+    }
+
     /// One control step after `dt` s: takes a new `command` when one arrived this tick.
+    ///
+    /// A command with a non-finite or implausible number is ignored
+    /// ([`Faults::INVALID_COMMAND`]); a sample with a non-finite or implausible measurement
+    /// or `dt` is rejected ([`Faults::INVALID_SAMPLE`]): the output is the safe command and
+    /// no state (odometry, filters, integrators, slip monitor) changes.
     pub fn step(&mut self, command: Option<Command<T>>, measurements: &Measurements<T, N>, dt: T) -> Output<T, N> {
         let mut faults = Faults::NONE;
         if let Some(cmd) = command {
-            if cmd.twist.is_finite() && cmd.center_of_rotation.iter().all(|x| x.is_finite()) {
+            if self.command_ok(&cmd) {
                 self.target = Some(cmd);
                 self.command_age = T::zero();
             } else {
                 faults |= Faults::INVALID_COMMAND;
             }
         }
-        let sample_ok = dt.is_finite()
-            && dt > T::zero()
-            && measurements.wheel_speeds.iter().all(|s| s.is_finite())
-            && measurements.gyro_rate.is_none_or(|g| g.is_finite());
-        if !sample_ok {
+        if !self.sample_ok(measurements, dt) {
             return self.safe_output(faults | Faults::INVALID_SAMPLE);
         }
         self.command_age += dt;
@@ -362,25 +465,19 @@ impl<T: Real, const N: usize> Controller<T, N> {
         let (target, wheel_speed_scale) = desaturate(layout, &target, limits.max_wheel_speed, limits.priority);
         let (reference, feedforward) = self.limiter.update(&target, dt);
 
-        // Traction limits: the configured ones, derated while slipping, and the current limits.
+        // Traction limits: the configured ones (or those of the load transfer), derated while
+        // slipping, and the current limits. A lifted wheel keeps a tenth of the mean
+        // configured limit, so that the allocation steers around it instead of dividing by zero.
         let derate = if slip.slipping { self.config.slip.traction_derate } else { T::one() };
-        let base = match self.config.load_transfer {
-            Some(lt) => {
-                let r = &self.robot;
-                traction_limits(layout, r.mass(), lt.com_height, lt.mu, &self.last_acceleration)
-                    .unwrap_or(self.config.traction_limits)
-            }
+        let base = match &self.load_model {
+            Some(model) => model.limits(layout, &self.last_acceleration),
             None => self.config.traction_limits,
         };
-        // A lifted wheel keeps a tenth of the mean configured limit, so that the allocation
-        // steers around it instead of dividing by zero.
         let floor = self.limit_floor;
         let traction = base.map(|l| l.max(floor) * derate).zip_map(&self.motor_limits, |l, m| l.min(m));
 
-        // F/m = d/dt v_body + omega x v_body: the turning term (of the estimated motion) is fed
-        // forward, so translation stays decoupled from rotation.
-        let (w, vx, vy) = (estimate.omega, estimate.vx, estimate.vy);
-        let feedforward = Acceleration::new(feedforward.ax - w * vy, feedforward.ay + w * vx, feedforward.omega_dot);
+        // The loops give dv/dt in the body frame; the turning term omega x v is fed forward
+        // for the body's mass only (the wheels need none in steady turning).
         let (forces, acceleration_scale) = match self.config.mode {
             ControlMode::Decoupled => {
                 if self.tick.is_multiple_of(u32::from(self.config.translation_every)) {
@@ -395,19 +492,26 @@ impl<T: Real, const N: usize> Controller<T, N> {
                         self.rotation.update(&Vector1::new(reference.omega), &Vector1::new(estimate.omega), period);
                     self.rotation_out = out.x;
                 }
-                let wanted = Acceleration::new(
+                let dv_dt = Acceleration::new(
                     feedforward.ax + self.translation_out.x,
                     feedforward.ay + self.translation_out.y,
                     feedforward.omega_dot + self.rotation_out,
                 );
+                let wanted = self.robot.acceleration_for(&dv_dt, &estimate);
                 let a = self.allocator.allocate(&wanted, &traction, self.config.allocation);
-                self.last_acceleration = a.achieved;
+                // The centre of mass's inertial acceleration: what the allocated forces give
+                // the body, dv/dt scaled plus omega x v (for the load transfer next tick).
+                let turn = Acceleration::new(-estimate.omega * estimate.vy, estimate.omega * estimate.vx, T::zero());
+                let k = a.scale;
+                self.last_acceleration =
+                    Acceleration::new(dv_dt.ax * k + turn.ax, dv_dt.ay * k + turn.ay, dv_dt.omega_dot * k);
                 (a.forces, a.scale)
             }
             ControlMode::PerWheel => {
                 let setpoints = layout.wheel_speeds(&reference);
                 let consistent = layout.wheel_speeds(&estimate);
-                let ff = self.allocator.allocation_matrix() * feedforward.to_vector();
+                let ff = self.allocator.allocation_matrix()
+                    * self.robot.acceleration_for(&feedforward, &estimate).to_vector();
                 let mut f = SVector::<T, N>::zeros();
                 for ((((fi, pid), sp), pv), (ffi, ok)) in f
                     .iter_mut()
@@ -437,7 +541,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
         for ((((v, d), m), (f, s)), ok) in voltages
             .iter_mut()
             .zip(duty.iter_mut())
-            .zip(self.config.motors.iter())
+            .zip(self.voltage.iter())
             .zip(forces.iter().zip(measurements.wheel_speeds.iter()))
             .zip(self.allocator.healthy())
         {
@@ -446,11 +550,15 @@ impl<T: Real, const N: usize> Controller<T, N> {
                 if saturated {
                     faults |= Faults::VOLTAGE_SATURATED;
                 }
-                *v = m.to_hardware(volts);
-                *d = *v / m.supply_voltage;
+                let volts = if m.inverted { -volts } else { volts };
+                *v = volts;
+                *d = volts / m.supply;
             }
         }
-
+        let finite_out = forces.iter().chain(voltages.iter()).all(|x| x.is_finite());
+        if !finite_out {
+            return self.safe_output(faults | Faults::NON_FINITE_OUTPUT);
+        }
         self.odometry.update(&estimate, dt, measurements.gyro_rate);
         let status = Status {
             faults,
@@ -462,10 +570,6 @@ impl<T: Real, const N: usize> Controller<T, N> {
             acceleration_scale,
             wheel_speed_scale,
         };
-        let finite_out = forces.iter().chain(voltages.iter()).all(|x| x.is_finite());
-        if !finite_out {
-            return self.safe_output(faults | Faults::NON_FINITE_OUTPUT);
-        }
         Output { forces, voltages, duty, brake: false, status }
     }
 
@@ -475,7 +579,10 @@ impl<T: Real, const N: usize> Controller<T, N> {
             self.translation.reset();
             self.rotation.reset();
             self.wheels.iter_mut().for_each(Pid::reset);
+            self.slip.reset();
+            self.estimate = Twist::zero();
             self.limiter.reset_to(&self.estimate);
+            self.last_acceleration = Acceleration::zero();
         }
         let status = Status {
             faults,

@@ -22,6 +22,7 @@ pub struct Robot<T: Real, const N: usize> {
     wheel_mass: T,
     c: SMatrix<T, 3, N>,
     c_pinv: SMatrix<T, N, 3>,
+    turning: Matrix3<T>,
 }
 
 impl<T: Real, const N: usize> Robot<T, N> {
@@ -40,8 +41,15 @@ impl<T: Real, const N: usize> Robot<T, N> {
     pub fn with_inertia(layout: Layout<T, N>, mass: T, inertia: T) -> Result<Self, Error> {
         let mass = positive(mass, "mass")?;
         let inertia = positive(inertia, "inertia")?;
-        let mut robot =
-            Self { layout, mass, inertia, wheel_mass: T::zero(), c: SMatrix::zeros(), c_pinv: SMatrix::zeros() };
+        let mut robot = Self {
+            layout,
+            mass,
+            inertia,
+            wheel_mass: T::zero(),
+            c: SMatrix::zeros(),
+            c_pinv: SMatrix::zeros(),
+            turning: Matrix3::identity(),
+        };
         robot.couple()?;
         Ok(robot)
     }
@@ -56,7 +64,7 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// inertial share: on the safe side.)
     pub fn with_wheel_mass(mut self, wheel_mass: T) -> Result<Self, Error> {
         if finite(wheel_mass, "wheel_mass")? < T::zero() {
-            return Err(Error::NonPositive { what: "wheel_mass" });
+            return Err(Error::NonPositive { what: "wheel_mass", wheel: None });
         }
         self.wheel_mass = wheel_mass;
         self.couple()?;
@@ -64,15 +72,35 @@ impl<T: Real, const N: usize> Robot<T, N> {
     }
 
     /// `C = M_eff^-1 D^T` and `C+ = (D+)^T M_eff` with `M_eff = diag(m, m, I) + wheel_mass D^T D`
-    /// (symmetric positive definite, so one closed-form 3x3 inverse).
+    /// (symmetric positive definite, so one closed-form 3x3 inverse), and the turning
+    /// coupling `M_eff^-1 M`.
     fn couple(&mut self) -> Result<(), Error> {
         let d = self.layout.velocity_coupling();
-        let m = Matrix3::from_diagonal(&nalgebra::Vector3::new(self.mass, self.mass, self.inertia))
-            + d.transpose() * d * self.wheel_mass;
+        let body = Matrix3::from_diagonal(&nalgebra::Vector3::new(self.mass, self.mass, self.inertia));
+        let m = body + d.transpose() * d * self.wheel_mass;
         let m_inv = m.try_inverse().ok_or(Error::RankDeficient)?;
         self.c = m_inv * d.transpose();
         self.c_pinv = self.layout.velocity_coupling_pinv().transpose() * m;
+        self.turning = m_inv * body;
         Ok(())
+    }
+
+    /// The turning coupling `M_eff^-1 M` (3 x 3; the identity without wheel mass).
+    ///
+    /// A robot that turns at `omega` while moving at `v` (body frame) needs the generalised
+    /// force `D^T f = M_eff dv/dt + M (omega x v)`: the body's mass needs the centripetal
+    /// force, the wheels do not (steady turning does not change their speeds, `s = D v`).
+    /// In the terms of `C` the forces are therefore `f = C+ (dv/dt + M_eff^-1 M (omega x v))`.
+    pub fn turning_coupling(&self) -> &Matrix3<T> {
+        &self.turning
+    }
+
+    /// The acceleration, in the terms of `C` (so that `f = C+ a`), that gives the body-frame
+    /// velocity derivative `dv_dt` while the robot moves with `twist`: `dv_dt` plus
+    /// [`Self::turning_coupling`] times `omega x v = (-omega vy, omega vx, 0)`.
+    pub fn acceleration_for(&self, dv_dt: &Acceleration<T>, twist: &crate::motion::Twist<T>) -> Acceleration<T> {
+        let turn = nalgebra::Vector3::new(-twist.omega * twist.vy, twist.omega * twist.vx, T::zero());
+        Acceleration::from_vector(&(dv_dt.to_vector() + self.turning * turn))
     }
 
     /// Each wheel's inertia seen at its rim, kg (0 unless [`Self::with_wheel_mass`]).

@@ -89,7 +89,7 @@ impl<T: Real, const N: usize> Layout<T, N> {
             d.set_row(k, &wheel.coupling_row());
         }
         if !d.iter().all(|x| x.is_finite()) {
-            return Err(Error::NonFinite { what: "wheel geometry" });
+            return Err(Error::NonFinite { what: "wheel geometry", wheel: None });
         }
         if pinv::reciprocal_condition(&d, radius) < min_reciprocal_condition::<T>() {
             return Err(Error::RankDeficient);

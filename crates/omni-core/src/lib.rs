@@ -64,7 +64,9 @@ pub mod traction;
 pub mod wheel;
 
 pub use allocation::{AllocationMode, Allocator};
-pub use controller::{Command, ControlMode, Controller, ControllerConfig, Faults, Frame, Measurements, Output};
+pub use controller::{
+    Command, ControlMode, Controller, ControllerConfig, Faults, Frame, Measurements, Output, Plausibility,
+};
 pub use dynamics::Robot;
 pub use error::Error;
 pub use layout::Layout;

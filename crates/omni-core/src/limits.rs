@@ -51,13 +51,21 @@ impl<T: Real> MotionLimits<T> {
         max_wheel_speed: T,
         priority: Priority,
     ) -> Result<Self, Error> {
-        positive(max_acceleration, "max_acceleration")?;
-        positive(max_angular_acceleration, "max_angular_acceleration")?;
-        if let Some(j) = max_jerk {
-            positive(j, "max_jerk")?;
+        let l = Self { max_acceleration, max_angular_acceleration, max_jerk, max_wheel_speed, priority };
+        l.validate()?;
+        Ok(l)
+    }
+
+    /// Checks that every limit is finite and strictly positive (a negative wheel-speed limit
+    /// would drive backwards, a NaN would turn the limit off).
+    pub fn validate(&self) -> Result<(), Error> {
+        positive(self.max_acceleration, "limits.max_acceleration")?;
+        positive(self.max_angular_acceleration, "limits.max_angular_acceleration")?;
+        if let Some(j) = self.max_jerk {
+            positive(j, "limits.max_jerk")?;
         }
-        positive(max_wheel_speed, "max_wheel_speed")?;
-        Ok(Self { max_acceleration, max_angular_acceleration, max_jerk, max_wheel_speed, priority })
+        positive(self.max_wheel_speed, "limits.max_wheel_speed")?;
+        Ok(())
     }
 }
 

@@ -6,7 +6,7 @@
 //! millisecond). Re-computing `V` every tick is the paper's Section 8 (`V1 = V0 + E`) taken
 //! to its limit: the torque stays constant as the wheel speeds up.
 
-use crate::error::{Error, positive};
+use crate::error::{Error, in_range, positive};
 use crate::real::Real;
 
 /// Parameters of one drive: motor, gearbox, wheel and encoder.
@@ -37,25 +37,34 @@ pub struct DcMotor<T> {
 }
 
 impl<T: Real> DcMotor<T> {
-    /// Checks that every parameter is finite and positive (efficiency at most 1).
+    /// Checks that every parameter is finite and positive, the efficiency in `(0, 1]`.
     pub fn validate(self) -> Result<Self, Error> {
-        positive(self.resistance, "resistance")?;
-        positive(self.torque_constant, "torque_constant")?;
-        positive(self.back_emf_constant, "back_emf_constant")?;
-        positive(self.gear_ratio, "gear_ratio")?;
-        if positive(self.efficiency, "efficiency")? > T::one() {
-            return Err(Error::NonPositive { what: "1 - efficiency" });
-        }
-        positive(self.supply_voltage, "supply_voltage")?;
-        positive(self.current_limit, "current_limit")?;
-        positive(self.wheel_radius, "wheel_radius")?;
-        positive(self.ticks_per_wheel_revolution, "ticks_per_wheel_revolution")?;
+        positive(self.resistance, "motor.resistance")?;
+        positive(self.torque_constant, "motor.torque_constant")?;
+        positive(self.back_emf_constant, "motor.back_emf_constant")?;
+        positive(self.gear_ratio, "motor.gear_ratio")?;
+        positive(self.efficiency, "motor.efficiency")?;
+        in_range(self.efficiency, "motor.efficiency", 0.0, 1.0)?;
+        positive(self.supply_voltage, "motor.supply_voltage")?;
+        positive(self.current_limit, "motor.current_limit")?;
+        positive(self.wheel_radius, "motor.wheel_radius")?;
+        positive(self.ticks_per_wheel_revolution, "motor.ticks_per_wheel_revolution")?;
         Ok(self)
     }
 
     /// Motor current (A) for a traction force `force` N.
     pub fn current_for(&self, force: T) -> T {
         force * self.wheel_radius / (self.gear_ratio * self.torque_constant * self.efficiency)
+    }
+
+    /// The voltage equation with its constants folded, for the control loop.
+    pub fn voltage_model(&self) -> VoltageModel<T> {
+        VoltageModel {
+            force_gain: self.resistance * self.current_for(T::one()),
+            speed_gain: self.back_emf(T::one()),
+            supply: self.supply_voltage,
+            inverted: self.inverted,
+        }
     }
 
     /// The largest traction force (N) the current limit allows.
@@ -71,15 +80,7 @@ impl<T: Real> DcMotor<T> {
     /// The voltage (V, our sign convention) that gives `force` N at `wheel_speed` m/s, clamped
     /// to the supply; the flag says whether the clamp acted.
     pub fn voltage_for(&self, force: T, wheel_speed: T) -> (T, bool) {
-        let v = self.resistance * self.current_for(force) + self.back_emf(wheel_speed);
-        let s = self.supply_voltage;
-        if v > s {
-            (s, true)
-        } else if v < -s {
-            (-s, true)
-        } else {
-            (v, false)
-        }
+        self.voltage_model().voltage_for(force, wheel_speed)
     }
 
     /// Our-convention voltage turned into the voltage for the driver (polarity applied).
@@ -92,5 +93,36 @@ impl<T: Real> DcMotor<T> {
         let ticks: T = nalgebra::convert(f64::from(delta_ticks));
         let s = ticks / self.ticks_per_wheel_revolution * T::two_pi() * self.wheel_radius / dt;
         if self.inverted { -s } else { s }
+    }
+}
+
+/// [`DcMotor::voltage_for`] with the constants folded: `V = force_gain f + speed_gain s`,
+/// clamped to `[-supply, supply]` (what the control loop evaluates per wheel and tick).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoltageModel<T> {
+    /// `R r_w / (G k_t eta)`, V/N.
+    pub force_gain: T,
+    /// `k_e G / r_w`, V s/m.
+    pub speed_gain: T,
+    /// Supply voltage, V.
+    pub supply: T,
+    /// The motor's polarity (see [`DcMotor::inverted`]).
+    pub inverted: bool,
+}
+
+impl<T: Real> VoltageModel<T> {
+    /// The voltage (V, our sign convention) for `force` N at `wheel_speed` m/s, clamped to the
+    /// supply, and whether the clamp acted.
+    #[inline]
+    pub fn voltage_for(&self, force: T, wheel_speed: T) -> (T, bool) {
+        let v = self.force_gain * force + self.speed_gain * wheel_speed;
+        let s = self.supply;
+        if v > s {
+            (s, true)
+        } else if v < -s {
+            (-s, true)
+        } else {
+            (v, false)
+        }
     }
 }

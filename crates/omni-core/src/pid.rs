@@ -9,8 +9,8 @@
 
 use nalgebra::SVector;
 
-use crate::error::{Error, finite, positive};
-use crate::real::Real;
+use crate::error::{Error, in_range, positive};
+use crate::real::{self, Real};
 
 /// Gains and limits of a [`Pid`]; validated by [`PidConfig::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,16 +28,52 @@ pub struct PidConfig<T> {
     pub output_limit: T,
 }
 
+/// The field names of one PID section, for error messages (`"translation.kp"`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PidFields {
+    pub(crate) kp: &'static str,
+    pub(crate) ki: &'static str,
+    pub(crate) kd: &'static str,
+    pub(crate) derivative_filter: &'static str,
+    pub(crate) output_limit: &'static str,
+}
+
+/// The [`PidFields`] of a section named `$s`.
+macro_rules! pid_fields {
+    ($s:literal) => {
+        $crate::pid::PidFields {
+            kp: concat!($s, "kp"),
+            ki: concat!($s, "ki"),
+            kd: concat!($s, "kd"),
+            derivative_filter: concat!($s, "derivative_filter"),
+            output_limit: concat!($s, "output_limit"),
+        }
+    };
+}
+pub(crate) use pid_fields;
+
 impl<T: Real> PidConfig<T> {
     /// Validated gains: finite, non-negative, `output_limit > 0`.
     pub fn new(kp: T, ki: T, kd: T, derivative_filter: T, output_limit: T) -> Result<Self, Error> {
-        for (x, what) in [(kp, "kp"), (ki, "ki"), (kd, "kd"), (derivative_filter, "derivative_filter")] {
-            if finite(x, what)? < T::zero() {
-                return Err(Error::NonPositive { what });
-            }
+        let c = Self { kp, ki, kd, derivative_filter, output_limit };
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks the gains: finite and non-negative, `output_limit` finite and positive (a
+    /// negative gain is positive feedback, a NaN turns the loop off: both are errors).
+    pub fn validate(&self) -> Result<(), Error> {
+        self.check(&pid_fields!(""))
+    }
+
+    pub(crate) fn check(&self, f: &PidFields) -> Result<(), Error> {
+        for (x, what) in
+            [(self.kp, f.kp), (self.ki, f.ki), (self.kd, f.kd), (self.derivative_filter, f.derivative_filter)]
+        {
+            in_range(x, what, 0.0, f64::INFINITY)?;
         }
-        positive(output_limit, "output_limit")?;
-        Ok(Self { kp, ki, kd, derivative_filter, output_limit })
+        positive(self.output_limit, f.output_limit)?;
+        Ok(())
     }
 
     /// A proportional-integral loop with time constant `tau` s: `kp = 1/tau`,
@@ -77,31 +113,51 @@ impl<T: Real, const K: usize> Pid<T, K> {
     }
 
     /// One update after `dt > 0` seconds; returns the output, of norm at most
-    /// `output_limit`. The caller guarantees finite inputs (the controller checks them).
+    /// `output_limit`, in the direction of the unsaturated output. Any finite input gives a
+    /// finite output (an error too large to square saturates at the limit in its direction);
+    /// a non-finite input gives zero and leaves the state as it was.
     pub fn update(&mut self, setpoint: &SVector<T, K>, measurement: &SVector<T, K>, dt: T) -> SVector<T, K> {
         let c = self.config;
+        let all_finite = |v: &SVector<T, K>| v.iter().all(|x| x.is_finite());
+        if !(all_finite(setpoint) && all_finite(measurement) && dt.is_finite() && dt > T::zero()) {
+            return SVector::zeros();
+        }
         let error = setpoint - measurement;
         if let Some(last) = self.last_measurement {
             let raw = (last - measurement) / dt;
             let blend = dt / (c.derivative_filter + dt);
             self.derivative += (raw - self.derivative) * blend;
+            if !all_finite(&self.derivative) {
+                self.derivative = SVector::zeros();
+            }
         }
         self.last_measurement = Some(*measurement);
         let without_integral = error * c.kp + self.derivative * c.kd;
         let candidate = self.integral + error * (c.ki * dt);
         let unsaturated = without_integral + candidate;
-        let norm = unsaturated.norm();
-        // Integrate unless the output saturates and the integral would push it further.
-        if norm <= c.output_limit || candidate.norm() < self.integral.norm() {
+        // Integrate unless the output saturates and the integral would push it further
+        // (squared norms: no square root; an overflow to infinity counts as saturated).
+        let limit2 = c.output_limit * c.output_limit;
+        if unsaturated.norm_squared() <= limit2 || candidate.norm_squared() < self.integral.norm_squared() {
             self.integral = candidate;
         }
         // The integral alone never needs more than the whole output range.
-        let i_norm = self.integral.norm();
-        if i_norm > c.output_limit {
-            self.integral *= c.output_limit / i_norm;
+        let i2 = self.integral.norm_squared();
+        if i2 > limit2 {
+            self.integral *= c.output_limit / real::sqrt(i2);
         }
         let out = without_integral + self.integral;
-        let n = out.norm();
-        if n > c.output_limit { out * (c.output_limit / n) } else { out }
+        if !all_finite(&out) {
+            // Finite inputs, but too large to combine: the error dominates every other term.
+            let half = setpoint / nalgebra::convert::<f64, T>(2.0) - measurement / nalgebra::convert::<f64, T>(2.0);
+            return saturate(&half, c.output_limit);
+        }
+        saturate(&out, c.output_limit)
     }
+}
+
+/// `v` scaled to norm `limit` when it is longer (any finite `v`).
+fn saturate<T: Real, const K: usize>(v: &SVector<T, K>, limit: T) -> SVector<T, K> {
+    let n = real::norm_robust(v);
+    if n > limit { v * (limit / n) } else { *v }
 }

@@ -9,7 +9,7 @@
 use nalgebra::SVector;
 
 use crate::allocation::AllocationMode;
-use crate::controller::{ControlMode, ControllerConfig};
+use crate::controller::{ControlMode, ControllerConfig, Plausibility};
 use crate::dynamics::Robot;
 use crate::error::Error;
 use crate::layout::Layout;
@@ -70,6 +70,7 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let traction: SVector<T, 4> =
         traction_limits(robot.layout(), c(MASS), c(COM_HEIGHT), c(MU), &Acceleration::zero())?;
+    let limits = MotionLimits::new(c(4.0), c(60.0), None, c(4.0), Priority::Uniform)?;
     Ok(ControllerConfig {
         mode: ControlMode::Decoupled,
         translation: PidConfig::pi_with_time_constant(c(0.04), c(8.0))?,
@@ -77,7 +78,7 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
         wheel: PidConfig::new(c(30.0), c(300.0), T::zero(), T::zero(), c(20.0))?,
         translation_every: 1,
         rotation_every: 1,
-        limits: MotionLimits::new(c(4.0), c(60.0), None, c(4.0), Priority::Uniform)?,
+        limits,
         traction_limits: traction,
         load_transfer: None,
         allocation: AllocationMode::LeastEnergy,
@@ -85,5 +86,6 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
         slip: SlipConfig::default(),
         command_timeout: c(0.1),
         gyro_weight: T::zero(),
+        plausibility: Plausibility::for_limits(&limits),
     })
 }

@@ -10,7 +10,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::error::{Error, finite, positive};
+use crate::error::{Error, finite, in_range, positive};
 use crate::layout::Layout;
 use crate::motion::Twist;
 use crate::pinv;
@@ -46,15 +46,25 @@ impl<T: Real> SlipConfig<T> {
         traction_derate: T,
         residual_filter: T,
     ) -> Result<Self, Error> {
-        positive(noise_floor, "noise_floor")?;
-        positive(threshold, "threshold")?;
-        if positive(traction_derate, "traction_derate")? > T::one() {
-            return Err(Error::NonPositive { what: "1 - traction_derate" });
+        let c = Self { noise_floor, threshold, debounce_on, debounce_off, traction_derate, residual_filter };
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks the settings: positive floor and threshold, debounce counts of at least one
+    /// sample, a derate in `(0, 1]`, a non-negative filter time constant.
+    pub fn validate(&self) -> Result<(), Error> {
+        positive(self.noise_floor, "slip.noise_floor")?;
+        positive(self.threshold, "slip.threshold")?;
+        for (n, what) in [(self.debounce_on, "slip.debounce_on"), (self.debounce_off, "slip.debounce_off")] {
+            if n == 0 {
+                return Err(Error::OutOfRange { what, wheel: None, min: 1.0, max: f64::from(u16::MAX) });
+            }
         }
-        if finite(residual_filter, "residual_filter")? < T::zero() {
-            return Err(Error::NonPositive { what: "residual_filter" });
-        }
-        Ok(Self { noise_floor, threshold, debounce_on, debounce_off, traction_derate, residual_filter })
+        positive(self.traction_derate, "slip.traction_derate")?;
+        in_range(self.traction_derate, "slip.traction_derate", 0.0, 1.0)?;
+        in_range(self.residual_filter, "slip.residual_filter", 0.0, f64::INFINITY)?;
+        Ok(())
     }
 }
 

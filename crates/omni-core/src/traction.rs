@@ -9,7 +9,7 @@ use nalgebra::{Matrix3, SVector, Vector3};
 use crate::error::{Error, finite, positive};
 use crate::layout::Layout;
 use crate::motion::Acceleration;
-use crate::real::Real;
+use crate::real::{self, Real};
 
 /// Standard gravity, m/s^2.
 pub const GRAVITY: f64 = 9.80665;
@@ -44,7 +44,7 @@ pub fn normal_loads_with<T: Real, const N: usize>(
     let mass = positive(mass, "mass")?;
     let h = finite(com_height, "com_height")?;
     if !acceleration.is_finite() {
-        return Err(Error::NonFinite { what: "acceleration" });
+        return Err(Error::NonFinite { what: "acceleration", wheel: None });
     }
     let g: T = nalgebra::convert(GRAVITY);
     let rhs = Vector3::new(mass * g, -mass * h * acceleration.ax, -mass * h * acceleration.ay);
@@ -102,7 +102,17 @@ fn solve_loads<T: Real, const N: usize>(
     Some(b.transpose() * lambda)
 }
 
-/// Traction limits `mu N_i` (N) for the loads of [`normal_loads`].
+/// The share `cos(gamma_i)` of the contact's friction `mu N_i` that can push along the drive
+/// direction of a wheel whose rollers sit at `gamma_i`: the floor passes force only across the
+/// rollers' free direction, i.e. along the roller axis `u_i = cos(gamma) d_i + sin(gamma) a_i`,
+/// whose component along `d_i` is `cos(gamma)` of it. 1 for omni wheels, `1/sqrt 2` for mecanum.
+pub fn drive_shares<T: Real, const N: usize>(layout: &Layout<T, N>) -> SVector<T, N> {
+    SVector::from_fn(|k, _| layout.wheels().get(k).map_or(T::zero(), |w| real::sin_cos(w.roller_angle).1))
+}
+
+/// Traction limits `mu N_i cos(gamma_i)` (N): the largest rim force (along each wheel's drive
+/// direction) before wheel `i` slips, for the loads of [`normal_loads`] and the rollers'
+/// [`drive_shares`].
 pub fn traction_limits<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
@@ -111,5 +121,50 @@ pub fn traction_limits<T: Real, const N: usize>(
     acceleration: &Acceleration<T>,
 ) -> Result<SVector<T, N>, Error> {
     let mu = positive(mu, "mu")?;
-    Ok(normal_loads(layout, mass, com_height, acceleration)? * mu)
+    Ok(normal_loads(layout, mass, com_height, acceleration)?.component_mul(&drive_shares(layout)) * mu)
+}
+
+/// [`traction_limits`] prepared for a control loop: while every wheel carries load, the loads
+/// are a linear function of the acceleration, `N = N_0 + K (ax, ay)`, evaluated with one
+/// small matrix-vector product; only when a wheel would lift does it solve again.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadTransferModel<T: Real, const N: usize> {
+    /// `mu cos(gamma_i) N_i` at rest, N.
+    at_rest: SVector<T, N>,
+    /// Change of those limits per m/s^2 of `(ax, ay)`, N s^2/m.
+    per_acceleration: nalgebra::SMatrix<T, N, 2>,
+    mass: T,
+    com_height: T,
+    mu: T,
+}
+
+impl<T: Real, const N: usize> LoadTransferModel<T, N> {
+    /// The model for a robot of `mass` kg with its centre of mass `com_height` m high and
+    /// friction coefficient `mu`.
+    pub fn new(layout: &Layout<T, N>, mass: T, com_height: T, mu: T) -> Result<Self, Error> {
+        let (mass, h, mu) = (positive(mass, "mass")?, finite(com_height, "com_height")?, positive(mu, "mu")?);
+        // The least-norm loads are linear in the balances (weight, pitch, roll): one column
+        // of the solution per balance.
+        let column = |k: usize| {
+            let rhs = Vector3::from_fn(|r, _| if r == k { T::one() } else { T::zero() });
+            solve_loads(layout, &[true; N], [true; 3], &rhs).ok_or(Error::RankDeficient)
+        };
+        let (weight, pitch, roll) = (column(0)?, column(1)?, column(2)?);
+        let share = drive_shares(layout) * mu;
+        let g: T = nalgebra::convert(GRAVITY);
+        let at_rest = (weight * (mass * g)).component_mul(&share);
+        let kx = (pitch * (-mass * h)).component_mul(&share);
+        let ky = (roll * (-mass * h)).component_mul(&share);
+        Ok(Self { at_rest, per_acceleration: nalgebra::SMatrix::from_columns(&[kx, ky]), mass, com_height: h, mu })
+    }
+
+    /// The traction limits (N) during `acceleration` (body frame, the centre of mass's).
+    pub fn limits(&self, layout: &Layout<T, N>, acceleration: &Acceleration<T>) -> SVector<T, N> {
+        let l = self.at_rest + self.per_acceleration * nalgebra::Vector2::new(acceleration.ax, acceleration.ay);
+        if l.iter().all(|x| *x >= T::zero()) {
+            l
+        } else {
+            traction_limits(layout, self.mass, self.com_height, self.mu, acceleration).unwrap_or(self.at_rest)
+        }
+    }
 }

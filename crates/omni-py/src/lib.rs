@@ -146,7 +146,7 @@ impl PyLayout {
     ) -> PyResult<Self> {
         for d in &distance {
             if !(d.is_finite() && *d > 0.0) {
-                return Err(layout_error(py, omni_core::Error::NonPositive { what: "wheel distance" }));
+                return Err(layout_error(py, omni_core::Error::NonPositive { what: "wheel distance", wheel: None }));
             }
         }
         let wheels: Vec<Wheel<f64>> = (0..axis.len()).map(|k| Wheel::radial(axis[k], distance[k], roller[k])).collect();
@@ -299,7 +299,7 @@ impl PyRobot {
             (_, Some(i)) => i,
             (Some(a), None) => {
                 if !(a.is_finite() && a > 0.0) {
-                    return Err(layout_error(py, omni_core::Error::NonPositive { what: "alpha" }));
+                    return Err(layout_error(py, omni_core::Error::NonPositive { what: "alpha", wheel: None }));
                 }
                 a * mass * r * r
             }

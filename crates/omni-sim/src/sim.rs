@@ -131,6 +131,14 @@ pub fn build<const N: usize>(s: &Scenario) -> Result<(Params<N>, Robot<f64, N>, 
         floor: s.floor.clone(),
     };
     let c = &s.controller;
+    let limits = MotionLimits::new(
+        c.max_acceleration,
+        c.max_angular_acceleration,
+        c.max_jerk,
+        c.max_wheel_speed,
+        Priority::Uniform,
+    )
+    .map_err(err)?;
     let config = ControllerConfig {
         mode: c.mode,
         translation: PidConfig::pi_with_time_constant(c.translation_tau, 2.0 * c.max_acceleration).map_err(err)?,
@@ -138,14 +146,7 @@ pub fn build<const N: usize>(s: &Scenario) -> Result<(Params<N>, Robot<f64, N>, 
         wheel: PidConfig::new(30.0, 300.0, 0.0, 0.0, 20.0).map_err(err)?,
         translation_every: 1,
         rotation_every: 1,
-        limits: MotionLimits::new(
-            c.max_acceleration,
-            c.max_angular_acceleration,
-            c.max_jerk,
-            c.max_wheel_speed,
-            Priority::Uniform,
-        )
-        .map_err(err)?,
+        limits,
         traction_limits: traction_limits(&layout, s.robot.mass, s.robot.com_height, c.mu, &Acceleration::zero())
             .map_err(err)?,
         load_transfer: c
@@ -156,6 +157,7 @@ pub fn build<const N: usize>(s: &Scenario) -> Result<(Params<N>, Robot<f64, N>, 
         slip: SlipConfig { threshold: c.slip_threshold, ..SlipConfig::default() },
         command_timeout: c.command_timeout,
         gyro_weight: 0.0,
+        plausibility: omni_core::controller::Plausibility::for_limits(&limits),
     };
     Ok((params, robot, config))
 }
@@ -267,7 +269,8 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         let mut healthy = [true; N];
         healthy.iter_mut().zip(healthy_known).for_each(|(h, k)| *h = k);
         if controller.healthy() != &healthy {
-            controller.set_healthy(healthy);
+            // Whether it is still omnidirectional is logged from every step's status.
+            let _omnidirectional = controller.set_healthy(healthy);
         }
 
         // The sample: encoder counts (optionally delayed) differenced over the period.
