@@ -61,7 +61,7 @@ impl fmt::Display for Error {
         }
         match self {
             Error::NonFinite { what, .. } => write!(f, "{what} must be finite (got NaN or infinity)"),
-            Error::NonPositive { what, .. } => write!(f, "{what} must be a strictly positive number"),
+            Error::NonPositive { what, .. } => write!(f, "{what} must be strictly positive"),
             Error::OutOfRange { what, min, max, .. } => {
                 if max.is_infinite() {
                     write!(f, "{what} must be a number of at least {min}")

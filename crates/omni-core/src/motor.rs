@@ -126,3 +126,15 @@ impl<T: Real> VoltageModel<T> {
         }
     }
 }
+
+/// The back-EMF constant (V s/rad) of a motor with speed constant `rpm_per_volt` (rpm/V, as
+/// datasheets give it): its reciprocal in SI units, `60 / (2 pi K_n)`.
+pub fn back_emf_constant(rpm_per_volt: f64) -> f64 {
+    60.0 / (rpm_per_volt * core::f64::consts::TAU)
+}
+
+/// The inertia (kg) a wheel presents at its rim: wheel plus rotor seen through the gear,
+/// `(J_wheel + G^2 J_rotor) / r^2`.
+pub fn rim_mass<T: Real>(wheel_inertia: T, rotor_inertia: T, gear_ratio: T, wheel_radius: T) -> T {
+    (wheel_inertia + gear_ratio * gear_ratio * rotor_inertia) / (wheel_radius * wheel_radius)
+}

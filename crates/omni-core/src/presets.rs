@@ -15,7 +15,7 @@ use crate::error::Error;
 use crate::layout::Layout;
 use crate::limits::{MotionLimits, Priority};
 use crate::motion::Acceleration;
-use crate::motor::DcMotor;
+use crate::motor::{DcMotor, back_emf_constant};
 use crate::pid::PidConfig;
 use crate::real::Real;
 use crate::slip::SlipConfig;
@@ -33,25 +33,58 @@ pub const PHI_DEG: f64 = 30.0;
 pub const COM_HEIGHT: f64 = 0.04;
 /// Friction coefficient wheel-floor.
 pub const MU: f64 = 0.8;
-/// Each wheel's inertia seen at its rim, kg: `(J_wheel + G^2 J_rotor) / r^2` with a
-/// 150 g cm^2 wheel and the 135 g cm^2 rotor: `(1.5e-5 + (50/15)^2 1.35e-5) / 0.025^2`.
-pub const WHEEL_MASS: f64 = (1.5e-5 + (50.0 / 15.0) * (50.0 / 15.0) * 135e-7) / (0.025 * 0.025);
+/// Wheel radius, m.
+pub const WHEEL_RADIUS: f64 = 0.025;
+/// Inertia of one wheel about its axle, kg m^2 (150 g cm^2).
+pub const WHEEL_INERTIA: f64 = 1.5e-5;
+/// The motor's rotor inertia, kg m^2 (135 g cm^2, datasheet).
+pub const ROTOR_INERTIA: f64 = 135e-7;
+/// Gear ratio: motor turns per wheel turn.
+pub const GEAR_RATIO: f64 = 50.0 / 15.0;
+/// Terminal resistance, ohm (datasheet).
+pub const RESISTANCE: f64 = 0.942;
+/// Terminal inductance, H (datasheet; the controller ignores it, the simulator does not).
+pub const INDUCTANCE: f64 = 0.363e-3;
+/// Torque constant, N m / A (datasheet).
+pub const TORQUE_CONSTANT: f64 = 0.036;
+/// Speed constant, rpm / V (datasheet).
+pub const SPEED_CONSTANT_RPM_PER_V: f64 = 265.0;
+/// Gearbox efficiency.
+pub const EFFICIENCY: f64 = 0.9;
+/// Supply voltage, V.
+pub const SUPPLY_VOLTAGE: f64 = 24.0;
+/// The driver's current limit, A.
+pub const CURRENT_LIMIT: f64 = 8.0;
+/// Encoder ticks per motor revolution.
+pub const ENCODER_TICKS_PER_MOTOR_REV: f64 = 4096.0;
+/// Each wheel's inertia seen at its rim, kg ([`crate::motor::rim_mass`] of the above).
+pub const WHEEL_MASS: f64 = (WHEEL_INERTIA + GEAR_RATIO * GEAR_RATIO * ROTOR_INERTIA) / (WHEEL_RADIUS * WHEEL_RADIUS);
+/// Time constant of the translation loop, s.
+pub const TRANSLATION_TAU: f64 = 0.04;
+/// Time constant of the rotation loop, s.
+pub const ROTATION_TAU: f64 = 0.025;
+/// Translational acceleration limit, m/s^2.
+pub const MAX_ACCELERATION: f64 = 4.0;
+/// Angular acceleration limit, rad/s^2.
+pub const MAX_ANGULAR_ACCELERATION: f64 = 60.0;
+/// Rim speed limit, m/s.
+pub const MAX_WHEEL_SPEED: f64 = 4.0;
+/// A command older than this brings the robot to a stop, s.
+pub const COMMAND_TIMEOUT: f64 = 0.1;
 
 /// The Maxon EC 45 flat 50 W at 24 V with a 50:15 gear and a 25 mm wheel.
 pub fn ec45_flat<T: Real>() -> DcMotor<T> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
-    let gear = 50.0 / 15.0;
     DcMotor {
-        resistance: c(0.942),
-        torque_constant: c(0.036),
-        // 265 rpm/V is 27.75 rad/s per V: k_e = 1 / 27.75 V s/rad.
-        back_emf_constant: c(60.0 / (265.0 * core::f64::consts::TAU)),
-        gear_ratio: c(gear),
-        efficiency: c(0.9),
-        supply_voltage: c(24.0),
-        current_limit: c(8.0),
-        wheel_radius: c(0.025),
-        ticks_per_wheel_revolution: c(4096.0 * gear),
+        resistance: c(RESISTANCE),
+        torque_constant: c(TORQUE_CONSTANT),
+        back_emf_constant: c(back_emf_constant(SPEED_CONSTANT_RPM_PER_V)),
+        gear_ratio: c(GEAR_RATIO),
+        efficiency: c(EFFICIENCY),
+        supply_voltage: c(SUPPLY_VOLTAGE),
+        current_limit: c(CURRENT_LIMIT),
+        wheel_radius: c(WHEEL_RADIUS),
+        ticks_per_wheel_revolution: c(ENCODER_TICKS_PER_MOTOR_REV * GEAR_RATIO),
         inverted: false,
     }
 }
@@ -70,11 +103,17 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let traction: SVector<T, 4> =
         traction_limits(robot.layout(), c(MASS), c(COM_HEIGHT), c(MU), &Acceleration::zero())?;
-    let limits = MotionLimits::new(c(4.0), c(60.0), None, c(4.0), Priority::Uniform)?;
+    let limits = MotionLimits::new(
+        c(MAX_ACCELERATION),
+        c(MAX_ANGULAR_ACCELERATION),
+        None,
+        c(MAX_WHEEL_SPEED),
+        Priority::Uniform,
+    )?;
     Ok(ControllerConfig {
         mode: ControlMode::Decoupled,
-        translation: PidConfig::pi_with_time_constant(c(0.04), c(8.0))?,
-        rotation: PidConfig::pi_with_time_constant(c(0.025), c(120.0))?,
+        translation: PidConfig::pi_with_time_constant(c(TRANSLATION_TAU), c(2.0 * MAX_ACCELERATION))?,
+        rotation: PidConfig::pi_with_time_constant(c(ROTATION_TAU), c(2.0 * MAX_ANGULAR_ACCELERATION))?,
         wheel: PidConfig::new(c(30.0), c(300.0), T::zero(), T::zero(), c(20.0))?,
         translation_every: 1,
         rotation_every: 1,
@@ -84,7 +123,7 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
         allocation: AllocationMode::LeastEnergy,
         motors: [ec45_flat(); 4],
         slip: SlipConfig::default(),
-        command_timeout: c(0.1),
+        command_timeout: c(COMMAND_TIMEOUT),
         gyro_weight: T::zero(),
         plausibility: Plausibility::for_limits(&limits),
     })

@@ -357,14 +357,14 @@ fn scenario_from_json(py: Python<'_>, json: &str) -> PyResult<Scenario> {
 /// Reads a TOML scenario file and returns it as JSON.
 #[pyfunction]
 fn load_scenario(py: Python<'_>, path: &str) -> PyResult<String> {
-    let s = Scenario::load(std::path::Path::new(path)).map_err(|e| error(py, "ScenarioError", e))?;
+    let s = Scenario::load(std::path::Path::new(path)).map_err(|e| error(py, "ScenarioError", e.to_string()))?;
     serde_json::to_string(&s).map_err(|e| error(py, "ScenarioError", e.to_string()))
 }
 
 /// Parses TOML text and returns the scenario as JSON.
 #[pyfunction]
 fn parse_scenario_toml(py: Python<'_>, text: &str) -> PyResult<String> {
-    let s = Scenario::from_toml(text).map_err(|e| error(py, "ScenarioError", e))?;
+    let s = Scenario::from_toml(text).map_err(|e| error(py, "ScenarioError", e.to_string()))?;
     serde_json::to_string(&s).map_err(|e| error(py, "ScenarioError", e.to_string()))
 }
 
@@ -379,7 +379,7 @@ fn default_scenario(demo: bool) -> String {
 type RawResult = (Vec<String>, Vec<Vec<f64>>, String);
 
 fn run_one(s: &Scenario) -> Result<RawResult, String> {
-    let r = omni_sim::run(s, &mut |_| {})?;
+    let r = omni_sim::run(s, &mut |_| {}).map_err(|e| e.to_string())?;
     let names = r.log.names().to_vec();
     let cols = r.log.columns().map(|(_, c)| c.to_vec()).collect();
     Ok((names, cols, serde_json::to_string(&r.summary).map_err(|e| e.to_string())?))
@@ -409,7 +409,8 @@ type Curve<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 #[pyfunction]
 #[pyo3(signature = (v0, interval, duration))]
 fn fig10<'py>(py: Python<'py>, v0: f64, interval: Option<f64>, duration: f64) -> PyResult<Curve<'py>> {
-    let c = omni_sim::experiments::fig10(v0, interval, duration).map_err(|e| error(py, "ScenarioError", e))?;
+    let c =
+        omni_sim::experiments::fig10(v0, interval, duration).map_err(|e| error(py, "ScenarioError", e.to_string()))?;
     let (t, w): (Vec<f64>, Vec<f64>) = c.into_iter().unzip();
     Ok((t.into_pyarray(py), w.into_pyarray(py)))
 }
@@ -420,9 +421,10 @@ macro_rules! any_controller {
         enum AnyController { $($v(Controller<f64, $n>),)* }
         fn build_controller(py: Python<'_>, s: &Scenario) -> PyResult<AnyController> {
             let err = |e: String| error(py, "ScenarioError", e);
-            Ok(match omni_sim::sim::wheel_count(&s.robot.layout) {
+            Ok(match omni_sim::model::wheel_count(&s.robot.layout) {
                 $($n => {
-                    let (_, robot, cfg) = omni_sim::sim::build::<$n>(s).map_err(err)?;
+                    let m = omni_sim::model::build::<$n>(s).map_err(|e| err(e.to_string()))?;
+                    let (robot, cfg) = (m.robot, m.config);
                     AnyController::$v(Controller::new(robot, cfg).map_err(|e| err(e.to_string()))?)
                 })*
                 n => return Err(err(format!("{n} wheels: omnidrive supports 3 to 8"))),

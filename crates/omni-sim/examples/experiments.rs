@@ -5,7 +5,7 @@ use omni_sim::experiments::{critical_torque, deviation_from_line, failed_motor_a
 use omni_sim::figures::{Series, line_chart};
 use omni_sim::{Scenario, run};
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "docs/figures".into()));
     std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
 

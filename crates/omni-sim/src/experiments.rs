@@ -4,24 +4,25 @@
 use nalgebra::SVector;
 use omni_core::{Layout, Twist};
 
-use crate::plant::{Drive, Params, Plant, WheelFaults};
+use crate::error::SimError;
+use crate::model::build;
+use crate::plant::{Input, Params, Plant, WheelFaults};
 use crate::scenario::Scenario;
-use crate::sim::build;
 
 /// The default robot's plant parameters (symmetric, phi = 30 deg).
-pub fn default_params() -> Result<Params<4>, String> {
-    build::<4>(&Scenario::default()).map(|(p, _, _)| p)
+pub fn default_params() -> Result<Params<4>, SimError> {
+    build::<4>(&Scenario::default()).map(|m| m.plant)
 }
 
 /// Fig. 10: the robot drives forward with the pattern (1,-1,-1,1) from rest, each motor at
 /// voltage `V0 + E`, the back-EMF `E` re-measured every `interval` s (`None`: never, the
 /// plain constant-voltage start). Returns (time, motor speed rad/s) samples every ms.
-pub fn fig10(v0: f64, interval: Option<f64>, duration: f64) -> Result<Vec<(f64, f64)>, String> {
+pub fn fig10(v0: f64, interval: Option<f64>, duration: f64) -> Result<Vec<(f64, f64)>, SimError> {
     let mut plant = Plant::new(default_params()?);
     let pattern = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0);
     let h = 5e-5;
-    let ke = plant.params.back_emf_constant();
-    let g = plant.params.motor.gear_ratio;
+    let ke = plant.params.drives[0].back_emf_constant;
+    let g = plant.params.drives[0].gear_ratio;
     let mut emf = 0.0;
     let mut next = 0.0;
     let mut out = Vec::new();
@@ -34,7 +35,7 @@ pub fn fig10(v0: f64, interval: Option<f64>, duration: f64) -> Result<Vec<(f64, 
             emf = ke * g * plant.wheel_speed[0];
             next += dt;
         }
-        plant.step(&Drive::Voltages(pattern * (v0 + emf)), &WheelFaults::default(), h);
+        plant.step(&Input::Voltages(pattern * (v0 + emf)), &WheelFaults::default(), h);
         if k % 20 == 0 {
             out.push((t, g * plant.wheel_speed[0]));
         }
@@ -56,14 +57,14 @@ pub fn deviation_from_line(curve: &[(f64, f64)]) -> f64 {
 pub fn critical_torque(phi_deg: f64, ratio: f64) -> (f64, f64) {
     let mut s = Scenario::default();
     s.robot.layout = crate::scenario::LayoutSpec::Symmetric4 { phi_deg, radius: 0.08 };
-    let Ok((params, _, _)) = build::<4>(&s) else { return (f64::NAN, f64::NAN) };
-    let mut plant = Plant::new(params);
+    let Ok(model) = build::<4>(&s) else { return (f64::NAN, f64::NAN) };
+    let mut plant = Plant::new(model.plant);
     let mu_n = s.floor.mu * s.robot.mass * omni_core::traction::GRAVITY / 4.0;
     let torque = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0) * (ratio * mu_n * s.robot.wheel_radius);
     let h = 2e-5;
     let mut max_slip: f64 = 0.0;
     for _ in 0..(0.3 / h) as usize {
-        plant.step(&Drive::Torques(torque), &WheelFaults::default(), h);
+        plant.step(&Input::Torques(torque), &WheelFaults::default(), h);
         max_slip = max_slip.max(plant.contacts.slip.amax());
     }
     (max_slip, plant.body_twist().vx)
@@ -94,15 +95,15 @@ pub fn three_wheel_twist<const N: usize>(layout: &Layout<f64, N>, m: &SVector<f6
 }
 
 /// Runs a scenario that must be valid (the experiments' own), turning errors into a message.
-fn run_ok(s: &Scenario) -> Result<crate::RunResult, String> {
+fn run_ok(s: &Scenario) -> Result<crate::RunResult, SimError> {
     crate::run(s, &mut |_| {})
 }
 
 /// Section 11: the forward acceleration (m/s^2, mean over the first 0.15 s of a step to
 /// 3 m/s with generous controller limits) with all motors and with motor 1 failed from the
 /// start, the traction limits binding. The paper: "only half as fast".
-pub fn failed_motor_acceleration() -> Result<(f64, f64), String> {
-    let accel = |failed: bool| -> Result<f64, String> {
+pub fn failed_motor_acceleration() -> Result<(f64, f64), SimError> {
+    let accel = |failed: bool| -> Result<f64, SimError> {
         let mut s = Scenario::default();
         s.controller.max_acceleration = 30.0;
         s.command.segments = vec![crate::scenario::SegmentSpec {
@@ -120,12 +121,12 @@ pub fn failed_motor_acceleration() -> Result<(f64, f64), String> {
                 start: 0.0,
                 end: None,
                 ticks: 0,
-                detect_after: 0.0,
+                announce_after: Some(0.0),
             });
         }
         let r = run_ok(&s)?;
         let (t, vx) = (r.log.column("t").unwrap_or(&[]), r.log.column("vx").unwrap_or(&[]));
-        let k = t.iter().position(|x| *x >= 0.15).ok_or("short log")?;
+        let k = t.iter().position(|x| *x >= 0.15).ok_or_else(|| SimError::invalid("sim.duration", "short log"))?;
         Ok(vx[k] / t[k])
     };
     Ok((accel(false)?, accel(true)?))
@@ -134,9 +135,9 @@ pub fn failed_motor_acceleration() -> Result<(f64, f64), String> {
 /// Section 9: odometry from the logged (measured) wheel speeds of a run, by three
 /// estimators, against the true final pose: (error with the first three wheels only,
 /// error with the projection `D+ m`). Errors are position distances, m.
-pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<(f64, f64), String> {
+pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<(f64, f64), SimError> {
     let r = run_ok(s)?;
-    let layout = crate::sim::build_layout::<N>(&s.robot.layout)?;
+    let layout = crate::model::build_layout::<N>(&s.robot.layout)?;
     let dt = 1.0 / s.controller.rate_hz;
     let cols: Vec<&[f64]> = (0..N).map(|k| r.log.column(&format!("measured_{k}")).unwrap_or(&[])).collect();
     let speeds: Vec<SVector<f64, N>> = (0..r.log.len()).map(|i| SVector::from_fn(|k, _| cols[k][i])).collect();

@@ -1,9 +1,11 @@
 //! # omni-sim
 //!
 //! A planar simulator of robots with omnidirectional wheels: rigid body, brushed DC motors
-//! with gearboxes, regularised Coulomb traction with load transfer and wheel lift, roller
-//! friction, integer encoders, and scheduled faults. It runs omni-core's controller — the
-//! firmware code itself — at its own rate behind a zero-order hold.
+//! with gearboxes, one friction cone per contact solved implicitly with the velocities it
+//! produces, free rollers with bearing friction, load transfer, wheel lift and tip-over, a
+//! battery that sags, integer encoders, a gyro and a pose sensor, and scheduled faults. It
+//! runs omni-core's controller — the firmware code itself — at its own rate behind a
+//! zero-order hold; the robot's software sees only its sensors.
 //!
 //! ```no_run
 //! let scenario = omni_sim::Scenario::demo();
@@ -12,14 +14,19 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod command;
+pub mod error;
 pub mod experiments;
 pub mod figures;
 pub mod log;
+pub mod model;
 pub mod plant;
+pub mod run;
 pub mod scenario;
-pub mod sim;
+pub mod sensors;
 pub mod summary;
 
+pub use error::SimError;
+pub use run::{RunResult, run};
 pub use scenario::Scenario;
-pub use sim::{RunResult, run};
 pub use summary::Summary;

@@ -3,6 +3,8 @@
 use nalgebra::Vector2;
 use omni_core::Twist;
 
+use crate::error::SimError;
+
 /// One logged controller tick (slices hold one value per wheel).
 pub struct Row<'a> {
     /// Time, s.
@@ -17,6 +19,12 @@ pub struct Row<'a> {
     pub truth_before: Twist<f64>,
     /// The controller's estimate.
     pub estimate: Twist<f64>,
+    /// The controller's pose (odometry): x, y (m), heading (rad).
+    pub estimated_pose: (f64, f64, f64),
+    /// A pose-sensor frame delivered this tick: x, y (m), heading (rad), or NaN.
+    pub pose_fix: (f64, f64, f64),
+    /// The gyro's reading, rad/s (NaN without a gyro).
+    pub gyro: f64,
     /// The controller's limited reference.
     pub reference: Twist<f64>,
     /// The command, in the body frame.
@@ -37,6 +45,8 @@ pub struct Row<'a> {
     pub force_cmd: &'a [f64],
     /// Contact rim forces, N.
     pub force_contact: &'a [f64],
+    /// Contact forces along the rollers' free direction, N.
+    pub force_roller: &'a [f64],
     /// True traction limits, N.
     pub traction_limit: &'a [f64],
     /// The firmware's traction limits, N.
@@ -47,6 +57,18 @@ pub struct Row<'a> {
     pub voltage: &'a [f64],
     /// Motor currents, A.
     pub current: &'a [f64],
+    /// 1 while the motor works (the truth), 0 after it failed.
+    pub motor_ok: &'a [f64],
+    /// 1 while the firmware believes the motor works (its allocation mask).
+    pub healthy: &'a [f64],
+    /// Bus voltage, V.
+    pub bus_voltage: f64,
+    /// Battery current, A.
+    pub bus_current: f64,
+    /// The slip monitor's threshold.
+    pub slip_threshold: f64,
+    /// Newton iterations of the plant's last step.
+    pub solver_iterations: f64,
     /// Slip level.
     pub slip_level: f64,
     /// Slip flag of the controller.
@@ -61,7 +83,7 @@ pub struct Row<'a> {
     pub faults: u8,
     /// Still omnidirectional.
     pub omnidirectional: bool,
-    /// Energy drawn so far, J.
+    /// Energy drawn from the battery so far, J.
     pub energy: f64,
 }
 
@@ -85,7 +107,7 @@ impl Log {
 
     /// Visits every (name, value) of a row, in column order.
     fn fields(r: &Row, f: &mut dyn FnMut(&dyn Fn() -> String, f64)) {
-        let scalars: [(&str, f64); 23] = [
+        let scalars: [(&str, f64); 30] = [
             ("t", r.t),
             ("x", r.position.x),
             ("y", r.position.y),
@@ -96,6 +118,13 @@ impl Log {
             ("est_vx", r.estimate.vx),
             ("est_vy", r.estimate.vy),
             ("est_omega", r.estimate.omega),
+            ("est_x", r.estimated_pose.0),
+            ("est_y", r.estimated_pose.1),
+            ("est_heading", r.estimated_pose.2),
+            ("pose_meas_x", r.pose_fix.0),
+            ("pose_meas_y", r.pose_fix.1),
+            ("pose_meas_heading", r.pose_fix.2),
+            ("gyro", r.gyro),
             ("ref_vx", r.reference.vx),
             ("ref_vy", r.reference.vy),
             ("ref_omega", r.reference.omega),
@@ -113,24 +142,27 @@ impl Log {
         for (name, v) in scalars {
             f(&|| name.to_string(), v);
         }
-        let wheels: [(&str, &[f64]); 10] = [
+        let wheels: [(&str, &[f64]); 13] = [
             ("rim", r.rim),
             ("measured", r.measured),
             ("slip", r.slip),
             ("force_cmd", r.force_cmd),
             ("force_contact", r.force_contact),
+            ("force_roller", r.force_roller),
             ("traction_limit", r.traction_limit),
             ("firmware_limit", r.firmware_limit),
             ("load", r.load),
             ("voltage", r.voltage),
             ("current", r.current),
+            ("motor_ok", r.motor_ok),
+            ("healthy", r.healthy),
         ];
         for (name, values) in wheels {
             for (k, v) in values.iter().enumerate() {
                 f(&|| format!("{name}_{k}"), *v);
             }
         }
-        let tail: [(&str, f64); 8] = [
+        let tail: [(&str, f64); 12] = [
             ("slip_level", r.slip_level),
             ("slip_flag", b(r.slip_flag)),
             ("slip_wheel", r.slip_wheel),
@@ -139,6 +171,10 @@ impl Log {
             ("faults", f64::from(r.faults)),
             ("omnidirectional", b(r.omnidirectional)),
             ("energy", r.energy),
+            ("bus_voltage", r.bus_voltage),
+            ("bus_current", r.bus_current),
+            ("slip_threshold", r.slip_threshold),
+            ("solver_iterations", r.solver_iterations),
         ];
         for (name, v) in tail {
             f(&|| name.to_string(), v);
@@ -190,15 +226,17 @@ impl Log {
     }
 
     /// Writes the log as CSV.
-    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), String> {
-        let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        w.write_record(&self.names).map_err(|e| e.to_string())?;
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), SimError> {
+        let io = |e: std::io::Error| SimError::Io { path: path.into(), source: e };
+        let csv_err = |e: csv::Error| SimError::Io { path: path.into(), source: std::io::Error::other(e) };
+        let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
+        w.write_record(&self.names).map_err(csv_err)?;
         let mut record = Vec::with_capacity(self.names.len());
         for row in 0..self.len() {
             record.clear();
             record.extend(self.columns.iter().map(|c| c.get(row).copied().unwrap_or(f64::NAN).to_string()));
-            w.write_record(&record).map_err(|e| e.to_string())?;
+            w.write_record(&record).map_err(csv_err)?;
         }
-        w.flush().map_err(|e| e.to_string())
+        w.flush().map_err(io)
     }
 }

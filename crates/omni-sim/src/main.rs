@@ -43,7 +43,7 @@ fn main() -> ExitCode {
             let s = match &scenario {
                 Some(p) => match Scenario::load(p) {
                     Ok(s) => s,
-                    Err(e) => return fail(&e),
+                    Err(e) => return fail(&e.to_string()),
                 },
                 None => Scenario::demo(),
             };
@@ -57,10 +57,10 @@ fn main() -> ExitCode {
             bar.finish_and_clear();
             let mut result = match result {
                 Ok(r) => r,
-                Err(e) => return fail(&e),
+                Err(e) => return fail(&e.to_string()),
             };
-            let steps = (result.summary.duration_s / s.sim.step).round();
-            result.summary.steps_per_second = Some(steps / started.elapsed().as_secs_f64());
+            result.summary.sim_seconds_per_wall_second =
+                Some(result.summary.duration_s / started.elapsed().as_secs_f64().max(1e-9));
             print!("{}", result.summary.table());
             if let Err(e) = write_outputs(&result, &out) {
                 return fail(&e);
@@ -73,7 +73,7 @@ fn main() -> ExitCode {
 
 fn write_outputs(result: &omni_sim::RunResult, out: &std::path::Path) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    result.log.write_csv(&out.join("log.csv"))?;
+    result.log.write_csv(&out.join("log.csv")).map_err(|e| e.to_string())?;
     let json = serde_json::to_string_pretty(&result.summary).map_err(|e| e.to_string())?;
     std::fs::write(out.join("summary.json"), json + "\n").map_err(|e| e.to_string())?;
     omni_sim::figures::run_figures(&result.log, out)

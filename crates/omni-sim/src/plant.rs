@@ -1,54 +1,137 @@
 //! The plant: a planar rigid body on N Swedish wheels, each driven by a brushed DC motor
-//! through a gearbox, with regularised Coulomb traction, roller friction, load transfer,
-//! wheel lift and integer encoders.
+//! through a gearbox, with one friction cone per contact, free rollers with bearing
+//! friction, load transfer, wheel lift, tip-over, a battery with internal resistance and
+//! integer encoders.
 //!
-//! Integration (fixed step `h`, deterministic): the motor current is advanced by the exact
-//! solution of `L di/dt = V - R i - e` over the step (so the electrical time constant
-//! `L/R`, a third of a millisecond, never limits the step); velocities then positions by
-//! semi-implicit Euler. Positions and velocities live in the world frame, so a body
-//! without forces moves exactly in a straight line at constant speed.
+//! # The integrator
+//!
+//! Fixed step `h`, deterministic. The motor currents follow the exact solution of
+//! `L di/dt = V - R i - e` over the step with the back-EMF `e` of the wheel speed at the
+//! end of the step, so the electrical time constant never limits the step. The mechanics
+//! are **backward (implicit) Euler**: the body's velocity, the wheels' speeds and the
+//! rollers' spin at the end of the step are the unique minimiser of the strictly convex
+//!
+//! ```text
+//! Phi(x) = 1/2 |x - x_0|^2_M + h sum_i [ mu N_i (|sigma_i|_eps - eps)  (contact i)
+//!                                        + B_i(rho_i)                   (roller bearing i)
+//!                                        + U_i(w_i) ]                   (motor, gearbox, friction)
+//! ```
+//!
+//! with `sigma_i` the slip velocity of contact i (chassis contact point, minus the rim, plus
+//! the roller's spin), `|s|_eps = sqrt(|s|^2 + eps^2)` the regularised Coulomb law of the
+//! whole contact (drive and roller forces share one friction cone `|F| <= mu N`), and the
+//! potentials whose gradients are the bearing friction and the motor torque. Its
+//! stationarity conditions are exactly the implicit Euler equations of motion; Newton's
+//! method with a backtracking line search finds it (no step size, friction stiffness or
+//! `slip_speed` makes it unstable). The error is first order in `h`.
+//!
+//! Every force acts on both bodies it joins, and the energy balance closes exactly, step by
+//! step (see [`Energy`]): the change of kinetic energy equals the motors' shaft work minus
+//! the friction in the gearboxes, the contacts and the roller bearings, minus the
+//! integrator's own dissipation `1/2 |x - x_0|^2_M` (first order in `h`).
 
-use nalgebra::{SVector, Vector2};
-use omni_core::traction::normal_loads_with;
+use nalgebra::{Matrix2, Matrix3, SVector, Vector2, Vector3};
+use omni_core::traction::{GRAVITY, LoadTransferModel, normal_loads_with};
 use omni_core::{Acceleration, Layout, Twist};
 
-use crate::scenario::{FloorSpec, MotorSpec, PatchSpec};
+use crate::scenario::{FloorSpec, PatchSpec};
 
 /// Regularisation speed of the motors' Coulomb friction, rad/s at the motor.
-const MOTOR_FRICTION_SPEED: f64 = 1.0;
+pub const MOTOR_FRICTION_SPEED: f64 = 1.0;
+
+/// The largest number of Newton iterations per step (each reduces the error quadratically
+/// near the solution; 4 to 8 are typical at a stick-slip transition, 1 or 2 otherwise).
+const MAX_NEWTON: usize = 60;
+
+/// One drive: a brushed DC motor, its gearbox, the wheel it turns and the wheel's encoder.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Drive {
+    /// Terminal resistance, ohm.
+    pub resistance: f64,
+    /// Terminal inductance, H.
+    pub inductance: f64,
+    /// Torque constant, N m / A.
+    pub torque_constant: f64,
+    /// Back-EMF constant, V s / rad.
+    pub back_emf_constant: f64,
+    /// Motor turns per wheel turn.
+    pub gear_ratio: f64,
+    /// Gearbox efficiency, by power direction (motoring: the wheel gets `eta` of the motor's
+    /// power; braking: the motor gets `eta` of the wheel's).
+    pub efficiency: f64,
+    /// Viscous friction at the motor shaft, N m s / rad.
+    pub viscous_friction: f64,
+    /// Coulomb friction at the motor shaft, N m.
+    pub coulomb_friction: f64,
+    /// Current limit of the driver, A.
+    pub current_limit: f64,
+    /// Wheel radius, m.
+    pub wheel_radius: f64,
+    /// Wheel plus rotor inertia seen at the wheel (`J_w + G^2 J_rotor`), kg m^2.
+    pub inertia: f64,
+    /// Encoder ticks per radian of the wheel.
+    pub ticks_per_rad: f64,
+}
+
+/// One wheel's geometry in the body frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// Contact point, m.
+    pub position: Vector2<f64>,
+    /// Unit drive direction `d`.
+    pub drive: Vector2<f64>,
+    /// Unit free direction of the rollers `n` (along which the contact point moves when
+    /// only the roller turns): `-sin(gamma) d + cos(gamma) a`.
+    pub free: Vector2<f64>,
+}
+
+impl Contact {
+    /// From a wheel's contact point, drive angle and roller angle (rad).
+    pub fn new(x: f64, y: f64, drive_angle: f64, roller_angle: f64) -> Self {
+        let d = Vector2::new(drive_angle.cos(), drive_angle.sin());
+        let a = Vector2::new(d.y, -d.x);
+        let (sg, cg) = roller_angle.sin_cos();
+        Self { position: Vector2::new(x, y), drive: d, free: d * (-sg) + a * cg }
+    }
+}
+
+/// The battery and the supply bus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Battery {
+    /// Open-circuit voltage, V.
+    pub voltage: f64,
+    /// Internal resistance (cells, wiring, connectors), ohm.
+    pub resistance: f64,
+}
 
 /// The fixed physical parameters.
 #[derive(Clone, Debug)]
 pub struct Params<const N: usize> {
-    /// Wheel layout.
+    /// The nominal layout (contact points for the load transfer).
     pub layout: Layout<f64, N>,
+    /// The wheels as built (drive angles may differ from the nominal layout).
+    pub contacts: [Contact; N],
+    /// The drives.
+    pub drives: [Drive; N],
     /// Mass, kg.
     pub mass: f64,
     /// Moment of inertia, kg m^2.
     pub inertia: f64,
     /// Centre of mass height, m.
     pub com_height: f64,
-    /// Wheel radius, m.
-    pub wheel_radius: f64,
-    /// Wheel plus rotor inertia seen at the wheel (`J_w + G^2 J_rotor`), kg m^2.
-    pub wheel_inertia: f64,
-    /// The motor.
-    pub motor: MotorSpec,
     /// The floor.
     pub floor: FloorSpec,
-}
-
-impl<const N: usize> Params<N> {
-    /// Back-EMF constant, V s/rad.
-    pub fn back_emf_constant(&self) -> f64 {
-        60.0 / (self.motor.speed_constant_rpm_per_v * std::f64::consts::TAU)
-    }
+    /// The battery.
+    pub battery: Battery,
 }
 
 /// What drives the wheels during a step.
 #[derive(Clone, Copy, Debug)]
-pub enum Drive<const N: usize> {
-    /// Terminal voltages, V (our sign convention), clamped to the supply.
+pub enum Input<const N: usize> {
+    /// PWM duty cycles in `[-1, 1]` (our sign convention): each motor gets duty times the
+    /// bus voltage, which sags with the battery's internal resistance.
+    Duty(SVector<f64, N>),
+    /// Terminal voltages, V, clamped to the bus voltage (for experiments).
     Voltages(SVector<f64, N>),
     /// Torques at the wheel axles, N m, bypassing the motors (for validation).
     Torques(SVector<f64, N>),
@@ -63,17 +146,71 @@ pub struct WheelFaults<const N: usize> {
     pub lifted: [bool; N],
 }
 
+impl<const N: usize> Default for WheelFaults<N> {
+    fn default() -> Self {
+        Self { motor_failed: [false; N], lifted: [false; N] }
+    }
+}
+
 /// What happened at the contacts during the last step.
 #[derive(Clone, Copy, Debug)]
 pub struct Contacts<const N: usize> {
-    /// Rim force of each wheel (N, along `d_i`; the floor pushes the robot with `f_i e_i`).
+    /// The floor's force on each wheel along its drive direction, N (the rim force).
     pub forces: SVector<f64, N>,
+    /// The floor's force on each wheel along the rollers' free direction, N.
+    pub roller_forces: SVector<f64, N>,
     /// Normal loads, N.
     pub loads: SVector<f64, N>,
-    /// Traction limits `mu N_i / |e_i|` of the rim force, N.
+    /// Traction limits of the rim force, `mu N_i cos(gamma_i)`, N.
     pub limits: SVector<f64, N>,
-    /// Slip speeds `s_i - e_i . v_contact`, m/s.
+    /// Slip speed of each contact (magnitude of the slip velocity), m/s.
     pub slip: SVector<f64, N>,
+}
+
+/// Energies since the start, J. Three balances hold to rounding at every step:
+///
+/// * mechanical: `kinetic - kinetic_0 = shaft_work - motor_friction - contact - rollers - integrator`;
+/// * electrical: `battery = battery_loss + copper + inductive + conversion + disconnect`;
+/// * the motors: `conversion + constant_mismatch = shaft_work + gearbox` (the back-EMF's
+///   power plus the difference of the two motor constants is the rotor's work, of which the
+///   gearbox passes `shaft_work` to the wheels).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energy {
+    /// Drawn from the battery's cells.
+    pub battery: f64,
+    /// Lost in the battery's internal resistance.
+    pub battery_loss: f64,
+    /// Lost in the motors' windings.
+    pub copper: f64,
+    /// Stored in the motors' inductance (change since the start).
+    pub inductive: f64,
+    /// Converted by the back-EMF (`e i`).
+    pub conversion: f64,
+    /// `(k_t - k_e) G w i`: zero for a motor whose torque and back-EMF constants are equal.
+    pub constant_mismatch: f64,
+    /// Lost when a failed motor's current stopped (its inductive energy).
+    pub disconnect: f64,
+    /// Delivered by the gearboxes to the wheels (negative when braking).
+    pub shaft_work: f64,
+    /// Lost in the gearboxes (efficiency).
+    pub gearbox: f64,
+    /// Lost to the motors' viscous and Coulomb friction.
+    pub motor_friction: f64,
+    /// Lost to sliding at the contacts.
+    pub contact: f64,
+    /// Lost in the rollers' bearings.
+    pub rollers: f64,
+    /// The implicit integrator's numerical dissipation, `1/2 |x - x_0|^2_M` per step.
+    pub integrator: f64,
+}
+
+/// A wheel's load reached zero, or the robot tipped over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LiftEvent {
+    /// When, s.
+    pub time: f64,
+    /// The wheel whose load reached zero (the first, when several did).
+    pub wheel: usize,
 }
 
 /// The state that evolves.
@@ -93,28 +230,136 @@ pub struct Plant<const N: usize> {
     pub omega: f64,
     /// Wheel angular speeds, rad/s (positive drives along `d_i`).
     pub wheel_speed: SVector<f64, N>,
+    /// Spin of each wheel's floor roller (speed of its surface along the free direction), m/s.
+    pub roller_speed: SVector<f64, N>,
     /// Wheel angles, rad.
     pub wheel_angle: SVector<f64, N>,
-    /// Motor currents, A.
+    /// Motor currents at the end of the step, A.
     pub current: SVector<f64, N>,
-    /// Electrical energy drawn from the supply, J.
-    pub energy: f64,
-    /// Body-frame acceleration of the last step (for the load transfer).
+    /// Mean motor currents over the last step, A.
+    pub mean_current: SVector<f64, N>,
+    /// Bus voltage during the last step, V.
+    pub bus_voltage: f64,
+    /// Battery current during the last step, A.
+    pub bus_current: f64,
+    /// Body-frame acceleration of the centre of mass in the last step (for the load transfer).
     pub acceleration: Acceleration<f64>,
     /// The last step's contacts.
     pub contacts: Contacts<N>,
+    /// The energy balance.
+    pub energy: Energy,
+    /// The first time a wheel's load reached zero (not counting lifted-wheel faults).
+    pub first_lift: Option<LiftEvent>,
+    /// The robot tipped over: its zero-moment point left the support polygon. The planar
+    /// model ends there; the run stops.
+    pub tipped: Option<LiftEvent>,
+    /// Newton iterations of the last step.
+    pub iterations: usize,
+    load_model: Option<LoadTransferModel<f64, N>>,
 }
 
-impl<const N: usize> Default for WheelFaults<N> {
-    fn default() -> Self {
-        Self { motor_failed: [false; N], lifted: [false; N] }
+/// The contact's regularised Coulomb potential `L (sqrt(|s|^2 + eps^2) - eps)`, its gradient
+/// (the negative of the floor's force) and its Hessian.
+fn contact_terms(limit: f64, eps: f64, s: &Vector2<f64>) -> (f64, Vector2<f64>, Matrix2<f64>) {
+    let n2 = s.norm_squared();
+    let root = (n2 + eps * eps).sqrt();
+    let value = limit * (n2 / (root + eps)); // = L (root - eps), without cancellation
+    let grad = s * (limit / root);
+    let hess = (Matrix2::identity() * root * root - s * s.transpose()) * (limit / (root * root * root));
+    (value, grad, hess)
+}
+
+/// `c (sqrt(x^2 + e^2) - e)`: a regularised `c |x|`, with gradient and second derivative.
+fn smooth_abs(c: f64, e: f64, x: f64) -> (f64, f64, f64) {
+    if c == 0.0 {
+        return (0.0, 0.0, 0.0);
     }
+    let root = (x * x + e * e).sqrt();
+    (c * x * x / (root + e), c * x / root, c * e * e / (root * root * root))
+}
+
+/// Per-wheel data of one step: the motor's current as an affine function of the new wheel
+/// speed, `i(w) = clamp(alpha - beta w, -limit, limit)`, and the rest.
+#[derive(Clone, Copy, Debug, Default)]
+struct WheelStep {
+    /// Gearbox torque factor `G k_t` times the efficiency factor of this step's direction.
+    torque_per_amp: f64,
+    alpha: f64,
+    beta: f64,
+    limit: f64,
+    /// An external axle torque (validation), N m.
+    torque: f64,
+    /// Motor in use (not failed, not torque-driven).
+    powered: bool,
+    viscous: f64,
+    coulomb: f64,
+    coulomb_speed: f64,
+    /// Contact: friction limit `mu N` (0 off the floor), roller bearing friction.
+    traction: f64,
+    roller_viscous: f64,
+    roller_coulomb: f64,
+    /// World-frame geometry at the start of the step.
+    p: Vector2<f64>,
+    d: Vector2<f64>,
+    n: Vector2<f64>,
+}
+
+impl WheelStep {
+    fn current(&self, w: f64) -> f64 {
+        (self.alpha - self.beta * w).clamp(-self.limit, self.limit)
+    }
+
+    /// The wheel's potential `U(w)` (motor, external torque, friction), gradient, curvature.
+    fn potential(&self, w: f64) -> (f64, f64, f64) {
+        let (mut u, mut g, mut c) = (0.0, 0.0, 0.0);
+        if self.powered {
+            let raw = self.alpha - self.beta * w;
+            let k = self.torque_per_amp;
+            if raw.abs() <= self.limit {
+                // -integral of k (alpha - beta w) dw
+                u -= k * (self.alpha * w - 0.5 * self.beta * w * w);
+                g -= k * raw;
+                c += k * self.beta;
+            } else {
+                let i = raw.signum() * self.limit;
+                // Continuous with the affine part at the clamp: only the slope matters
+                // for the minimiser; the constant keeps the potential continuous.
+                let w_edge = (self.alpha - i) / self.beta.max(f64::MIN_POSITIVE);
+                let u_edge = -k * (self.alpha * w_edge - 0.5 * self.beta * w_edge * w_edge);
+                u += u_edge - k * i * (w - w_edge);
+                g -= k * i;
+            }
+        }
+        u -= self.torque * w;
+        g -= self.torque;
+        u += 0.5 * self.viscous * w * w;
+        g += self.viscous * w;
+        c += self.viscous;
+        let (cu, cg, cc) = smooth_abs(self.coulomb, self.coulomb_speed, w);
+        (u + cu, g + cg, c + cc)
+    }
+
+    fn bearing(&self, rho: f64) -> (f64, f64, f64) {
+        let (u, g, c) = smooth_abs(self.roller_coulomb, 1e-3, rho);
+        (u + 0.5 * self.roller_viscous * rho * rho, g + self.roller_viscous * rho, c + self.roller_viscous)
+    }
+}
+
+/// The unknowns of a step: body velocity (world), angular speed, wheel speeds, roller spins.
+#[derive(Clone, Copy, Debug)]
+struct State<const N: usize> {
+    v: Vector2<f64>,
+    omega: f64,
+    w: SVector<f64, N>,
+    rho: SVector<f64, N>,
 }
 
 impl<const N: usize> Plant<N> {
     /// At rest at the origin, heading 0.
     pub fn new(params: Params<N>) -> Self {
         let zero = SVector::<f64, N>::zeros();
+        let load_model = LoadTransferModel::new(&params.layout, params.mass, params.com_height, 1.0).ok();
+        let battery = params.battery.voltage;
         Self {
             params,
             time: 0.0,
@@ -123,11 +368,19 @@ impl<const N: usize> Plant<N> {
             velocity: Vector2::zeros(),
             omega: 0.0,
             wheel_speed: zero,
+            roller_speed: zero,
             wheel_angle: zero,
             current: zero,
-            energy: 0.0,
+            mean_current: zero,
+            bus_voltage: battery,
+            bus_current: 0.0,
             acceleration: Acceleration::zero(),
-            contacts: Contacts { forces: zero, loads: zero, limits: zero, slip: zero },
+            contacts: Contacts { forces: zero, roller_forces: zero, loads: zero, limits: zero, slip: zero },
+            energy: Energy::default(),
+            first_lift: None,
+            tipped: None,
+            iterations: 0,
+            load_model,
         }
     }
 
@@ -143,20 +396,34 @@ impl<const N: usize> Plant<N> {
         let (s, c) = self.heading.sin_cos();
         self.velocity = Vector2::new(c * twist.vx - s * twist.vy, s * twist.vx + c * twist.vy);
         self.omega = twist.omega;
-        self.wheel_speed = self.params.layout.wheel_speeds(twist) / self.params.wheel_radius;
+        for (k, contact) in self.params.contacts.iter().enumerate() {
+            let p = contact.position;
+            let vc = Vector2::new(twist.vx - twist.omega * p.y, twist.vy + twist.omega * p.x);
+            // No slip: the rim supplies the part along d that the rollers cannot (sigma = 0
+            // with vc = s d - rho n, solved for s and rho).
+            let det = contact.drive.x * contact.free.y - contact.drive.y * contact.free.x;
+            let s = (vc.x * contact.free.y - vc.y * contact.free.x) / det;
+            let rho = -(contact.drive.x * vc.y - contact.drive.y * vc.x) / det;
+            self.wheel_speed[k] = s / self.params.drives[k].wheel_radius;
+            self.roller_speed[k] = rho;
+        }
     }
 
     /// Rim speeds, m/s.
     pub fn rim_speeds(&self) -> SVector<f64, N> {
-        self.wheel_speed * self.params.wheel_radius
+        SVector::from_fn(|k, _| self.wheel_speed[k] * self.params.drives[k].wheel_radius)
     }
 
     /// Kinetic energy of body and wheels, J.
     pub fn kinetic_energy(&self) -> f64 {
         let p = &self.params;
-        0.5 * p.mass * self.velocity.norm_squared()
-            + 0.5 * p.inertia * self.omega * self.omega
-            + 0.5 * p.wheel_inertia * self.wheel_speed.norm_squared()
+        let wheels: f64 = (0..N).map(|k| 0.5 * p.drives[k].inertia * self.wheel_speed[k].powi(2)).sum();
+        0.5 * p.mass * self.velocity.norm_squared() + 0.5 * p.inertia * self.omega * self.omega + wheels
+    }
+
+    /// Energy stored in the motors' inductances, J.
+    pub fn inductive_energy(&self) -> f64 {
+        (0..N).map(|k| 0.5 * self.params.drives[k].inductance * self.current[k].powi(2)).sum()
     }
 
     /// The friction coefficient under a world point.
@@ -166,99 +433,358 @@ impl<const N: usize> Plant<N> {
         floor.patches.iter().rev().find(inside).map_or(floor.mu, |p| p.mu)
     }
 
-    /// Advances by `h` s.
-    pub fn step(&mut self, drive: &Drive<N>, faults: &WheelFaults<N>, h: f64) {
+    /// Normal loads for the last acceleration, and whether the robot tipped (its zero-moment
+    /// point outside the polygon of the wheels on the floor).
+    fn normal_loads(&self, on_floor: &[bool; N]) -> (SVector<f64, N>, bool) {
         let p = &self.params;
-        let layout = &p.layout;
-        let twist = self.body_twist();
-        let (sh, ch) = self.heading.sin_cos();
-        let on_floor = faults.lifted.map(|l| !l);
-        let loads = normal_loads_with(layout, p.mass, p.com_height, &self.acceleration, &on_floor)
-            .unwrap_or_else(|_| SVector::zeros());
-        let eps = p.floor.slip_speed;
-        let mut force_body = Vector2::<f64>::zeros();
-        let mut torque = 0.0;
-        let mut contacts =
-            Contacts { forces: SVector::zeros(), loads, limits: SVector::zeros(), slip: SVector::zeros() };
-        let mut rim_force = SVector::<f64, N>::zeros();
-        for (k, w) in layout.wheels().iter().enumerate() {
-            let r = w.position;
-            let vc = Vector2::new(twist.vx - twist.omega * r.y, twist.vy + twist.omega * r.x);
-            let e = w.effective_direction();
-            let d = w.drive_direction();
-            let a = w.motor_axis();
-            let (sg, cg) = w.roller_angle.sin_cos();
-            let free = d * (-sg) + a * cg;
-            let world = self.position + Vector2::new(ch * r.x - sh * r.y, sh * r.x + ch * r.y);
-            let mu = Self::mu_at(&p.floor, world);
-            let load = loads[k];
-            let limit = mu * load / e.norm();
-            let rim = self.wheel_speed[k] * p.wheel_radius;
-            let slip = rim - e.dot(&vc);
-            let f = limit * slip / (slip * slip + eps * eps).sqrt();
-            let roller = free.dot(&vc) + rim * sg;
-            let touching = if on_floor[k] && load > 0.0 { 1.0 } else { 0.0 };
-            let roller_force =
-                -touching * (p.floor.roller_viscous * roller + p.floor.roller_coulomb * load * (roller / eps).tanh());
-            let contact = e * f + free * roller_force;
-            force_body += contact;
-            torque += r.x * contact.y - r.y * contact.x;
-            rim_force[k] = f;
-            contacts.forces[k] = f;
-            contacts.limits[k] = limit;
-            contacts.slip[k] = slip;
+        let a = &self.acceleration;
+        if on_floor.iter().all(|x| *x)
+            && let Some(model) = &self.load_model
+        {
+            // The linear model (mu = 1, no roller share): N = limits / cos(gamma); faster to
+            // take the cos from the layout's drive shares once, but they are 1 for omni
+            // wheels, so divide them out exactly.
+            let shares = omni_core::traction::drive_shares(&p.layout);
+            let loads = model.limits(&p.layout, a).component_div(&shares);
+            if loads.iter().all(|n| *n > 0.0) {
+                return (loads, false);
+            }
         }
-
-        // Motors and wheels.
-        let m = &p.motor;
-        let ke = p.back_emf_constant();
-        let decay = (-h * m.resistance / m.inductance).exp();
-        let mut energy = 0.0;
-        for k in 0..N {
-            let motor_speed = m.gear_ratio * self.wheel_speed[k];
-            let friction = m.gear_ratio
-                * (m.viscous_friction * motor_speed + m.coulomb_friction * (motor_speed / MOTOR_FRICTION_SPEED).tanh());
-            let axle = match drive {
-                Drive::Torques(t) => t[k],
-                Drive::Voltages(v) => {
-                    if faults.motor_failed[k] {
-                        self.current[k] = 0.0;
-                    } else {
-                        let volts = v[k].clamp(-m.supply_voltage, m.supply_voltage);
-                        let steady = (volts - ke * motor_speed) / m.resistance;
-                        let i = steady + (self.current[k] - steady) * decay;
-                        self.current[k] = i.clamp(-m.current_limit, m.current_limit);
-                        energy += volts * self.current[k] * h;
+        let loads =
+            normal_loads_with(&p.layout, p.mass, p.com_height, a, on_floor).unwrap_or_else(|_| SVector::zeros());
+        // Tipped: the zero-moment point (where the floor's total force must act) lies outside
+        // every triangle of wheels on the floor.
+        let zmp = Vector2::new(-p.com_height * a.ax / GRAVITY, -p.com_height * a.ay / GRAVITY);
+        let pts: Vec<Vector2<f64>> =
+            p.layout.wheels().iter().zip(on_floor).filter(|(_, on)| **on).map(|(w, _)| w.position).collect();
+        let mut inside = false;
+        'outer: for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                for k in j + 1..pts.len() {
+                    if in_triangle(&zmp, &pts[i], &pts[j], &pts[k]) {
+                        inside = true;
+                        break 'outer;
                     }
-                    m.efficiency * m.gear_ratio * m.torque_constant * self.current[k]
                 }
+            }
+        }
+        (loads, !inside && pts.len() >= 3)
+    }
+
+    /// Advances by `h` s.
+    pub fn step(&mut self, input: &Input<N>, faults: &WheelFaults<N>, h: f64) {
+        let p = &self.params;
+        let on_floor = faults.lifted.map(|l| !l);
+        let (loads, tipped) = self.normal_loads(&on_floor);
+        if tipped && self.tipped.is_none() {
+            let wheel = (0..N).find(|&k| on_floor[k] && loads[k] <= 0.0).unwrap_or(0);
+            self.tipped = Some(LiftEvent { time: self.time, wheel });
+        }
+        if self.first_lift.is_none()
+            && let Some(k) = (0..N).find(|&k| on_floor[k] && loads[k] <= 0.0)
+        {
+            self.first_lift = Some(LiftEvent { time: self.time, wheel: k });
+        }
+        let eps = p.floor.slip_speed;
+        let (sh, ch) = self.heading.sin_cos();
+        let rot = |v: &Vector2<f64>| Vector2::new(ch * v.x - sh * v.y, sh * v.x + ch * v.y);
+        let bus = p.battery.voltage - p.battery.resistance * self.bus_current;
+
+        // Per wheel: geometry in the world, the floor, and the motor's current as a function
+        // of the new wheel speed (exact exponential with the back-EMF of that speed).
+        let mut ws = [WheelStep::default(); N];
+        let mut decay = [0.0; N];
+        let mut volts = [0.0; N];
+        for k in 0..N {
+            let (c, d) = (&p.contacts[k], &p.drives[k]);
+            let world = self.position + rot(&c.position);
+            let load = if on_floor[k] { loads[k].max(0.0) } else { 0.0 };
+            let mu = Self::mu_at(&p.floor, world);
+            let g = d.gear_ratio;
+            let tau_e = d.inductance / d.resistance;
+            let e = (-h / tau_e).exp();
+            // phi = tau (1 - e^{-h/tau}) / h: the mean of the exponential's transient.
+            let phi = tau_e * (1.0 - e) / h;
+            decay[k] = e;
+            let mut step = WheelStep {
+                viscous: g * g * d.viscous_friction,
+                coulomb: g * d.coulomb_friction,
+                coulomb_speed: MOTOR_FRICTION_SPEED / g,
+                traction: mu * load,
+                roller_viscous: if load > 0.0 { p.floor.roller_viscous } else { 0.0 },
+                roller_coulomb: p.floor.roller_coulomb * load,
+                p: rot(&c.position),
+                d: rot(&c.drive),
+                n: rot(&c.free),
+                ..WheelStep::default()
             };
-            let accel = (axle - friction - p.wheel_radius * rim_force[k]) / p.wheel_inertia;
-            self.wheel_speed[k] += accel * h;
-            self.wheel_angle[k] += self.wheel_speed[k] * h;
+            match input {
+                Input::Torques(t) => step.torque = t[k],
+                Input::Duty(_) | Input::Voltages(_) if faults.motor_failed[k] => {}
+                Input::Duty(_) | Input::Voltages(_) => {
+                    let v = match input {
+                        Input::Duty(duty) => duty[k].clamp(-1.0, 1.0) * bus,
+                        Input::Voltages(v) => v[k].clamp(-bus, bus),
+                        Input::Torques(_) => 0.0,
+                    };
+                    volts[k] = v;
+                    let i0 = self.current[k];
+                    // Motoring (current and speed alike) gives the wheel eta of the torque,
+                    // braking asks 1/eta of it (the gearbox loses power in both directions).
+                    let motoring = i0 * self.wheel_speed[k] >= 0.0;
+                    let eta = if motoring { d.efficiency } else { 1.0 / d.efficiency };
+                    step.powered = true;
+                    step.torque_per_amp = g * d.torque_constant * eta;
+                    step.alpha = (1.0 - phi) * v / d.resistance + phi * i0;
+                    step.beta = (1.0 - phi) * d.back_emf_constant * g / d.resistance;
+                    step.limit = d.current_limit;
+                }
+            }
+            ws[k] = step;
         }
 
-        // The body, semi-implicit Euler in the world frame.
-        let a_body = force_body / p.mass;
-        let omega_dot = torque / p.inertia;
-        self.velocity += Vector2::new(ch * a_body.x - sh * a_body.y, sh * a_body.x + ch * a_body.y) * h;
-        self.omega += omega_dot * h;
+        // The implicit step: minimise Phi by Newton's method.
+        let x0 = State { v: self.velocity, omega: self.omega, w: self.wheel_speed, rho: self.roller_speed };
+        let (x, iterations) = self.solve(&ws, &x0, eps, h);
+        self.iterations = iterations;
+
+        // Forces, slips and the energy balance of the step.
+        let mut contacts = Contacts {
+            forces: SVector::zeros(),
+            roller_forces: SVector::zeros(),
+            loads,
+            limits: SVector::zeros(),
+            slip: SVector::zeros(),
+        };
+        let en = &mut self.energy;
+        let mut bus_power = 0.0;
+        for k in 0..N {
+            let (s, d) = (&ws[k], &p.drives[k]);
+            let r = d.wheel_radius;
+            let sigma = slip(&x, s, k, r);
+            let (_, grad, _) = if s.traction > 0.0 {
+                contact_terms(s.traction, eps, &sigma)
+            } else {
+                (0.0, Vector2::zeros(), Matrix2::zeros())
+            };
+            let f_world = -grad; // the floor's force on the wheel
+            contacts.forces[k] = f_world.dot(&s.d);
+            contacts.roller_forces[k] = f_world.dot(&s.n);
+            // The rim force's share of the friction cone: cos(gamma) = n . a.
+            let c = &p.contacts[k];
+            contacts.limits[k] = s.traction * c.free.dot(&Vector2::new(c.drive.y, -c.drive.x));
+            contacts.slip[k] = sigma.norm();
+            en.contact += h * grad.dot(&sigma);
+            let rho = x.rho[k];
+            let (_, bearing, _) = s.bearing(rho);
+            en.rollers += h * bearing * rho;
+            let w = x.w[k];
+            en.motor_friction += h * (s.viscous * w * w + smooth_abs(s.coulomb, s.coulomb_speed, w).1 * w);
+            if s.powered {
+                let i_mean = s.current(w);
+                let raw = s.alpha - s.beta * w;
+                let g = d.gear_ratio;
+                let emf = d.back_emf_constant * g * w;
+                let v = volts[k];
+                let i0 = self.current[k];
+                let (i_end, copper) = if raw.abs() <= s.limit {
+                    // The exact exponential towards i_ss = (v - e)/R.
+                    let i_ss = (v - emf) / d.resistance;
+                    let delta = i0 - i_ss;
+                    let tau = d.inductance / d.resistance;
+                    let e = decay[k];
+                    let int_sq = i_ss * i_ss * h
+                        + 2.0 * i_ss * delta * tau * (1.0 - e)
+                        + delta * delta * 0.5 * tau * (1.0 - e * e);
+                    (i_ss + delta * e, d.resistance * int_sq)
+                } else {
+                    (i_mean, d.resistance * i_mean * i_mean * h)
+                };
+                let inductive = 0.5 * d.inductance * (i_end * i_end - i0 * i0);
+                let conversion = emf * i_mean * h;
+                // The driver supplies what the winding needs: for the exponential this is
+                // exactly v times the mean current; at the current limit it lowers its duty.
+                bus_power += (copper + inductive + conversion) / h;
+                en.copper += copper;
+                en.inductive += inductive;
+                en.conversion += conversion;
+                let rotor_work = g * d.torque_constant * i_mean * w * h;
+                en.constant_mismatch += rotor_work - conversion;
+                let shaft = s.torque_per_amp * i_mean * w * h;
+                en.shaft_work += shaft;
+                en.gearbox += rotor_work - shaft;
+                self.mean_current[k] = i_mean;
+                self.current[k] = i_end;
+            } else {
+                if !matches!(input, Input::Torques(_)) {
+                    en.disconnect += 0.5 * d.inductance * self.current[k].powi(2);
+                    en.inductive -= 0.5 * d.inductance * self.current[k].powi(2);
+                }
+                self.current[k] = 0.0;
+                self.mean_current[k] = 0.0;
+                if let Input::Torques(t) = input {
+                    en.shaft_work += h * t[k] * w;
+                }
+            }
+        }
+        // The battery delivers what the H-bridges draw.
+        let i_bus = if bus > 0.0 { bus_power / bus } else { 0.0 };
+        let en = &mut self.energy;
+        en.battery += p.battery.voltage * i_bus * h;
+        en.battery_loss += (p.battery.voltage - bus) * i_bus * h;
+        self.bus_voltage = bus;
+        self.bus_current = i_bus;
+
+        // Numerical dissipation of implicit Euler: 1/2 |x - x0|^2_M.
+        let mut num = 0.5 * p.mass * (x.v - x0.v).norm_squared() + 0.5 * p.inertia * (x.omega - x0.omega).powi(2);
+        for k in 0..N {
+            num += 0.5 * p.drives[k].inertia * (x.w[k] - x0.w[k]).powi(2);
+        }
+        en.integrator += num;
+
+        // Positions (implicit Euler with the new velocities) and the encoders' angles.
+        let a_world = (x.v - self.velocity) / h;
+        let omega_dot = (x.omega - self.omega) / h;
+        self.velocity = x.v;
+        self.omega = x.omega;
+        self.wheel_speed = x.w;
+        self.roller_speed = x.rho;
         self.position += self.velocity * h;
         self.heading += self.omega * h;
-        self.acceleration = Acceleration::new(a_body.x, a_body.y, omega_dot);
-        self.energy += energy;
+        self.wheel_angle += self.wheel_speed * h;
+        // The centre of mass's inertial acceleration in the body frame (load transfer).
+        self.acceleration =
+            Acceleration::new(ch * a_world.x + sh * a_world.y, -sh * a_world.x + ch * a_world.y, omega_dot);
         self.time += h;
         self.contacts = contacts;
     }
 
+    /// Newton's method with backtracking on the step's convex objective.
+    #[allow(clippy::needless_range_loop)] // parallel per-wheel arrays
+    fn solve(&self, ws: &[WheelStep; N], x0: &State<N>, eps: f64, h: f64) -> (State<N>, usize) {
+        let p = &self.params;
+        let objective = |x: &State<N>| -> f64 {
+            let mut phi = 0.5 * p.mass * (x.v - x0.v).norm_squared() + 0.5 * p.inertia * (x.omega - x0.omega).powi(2);
+            for k in 0..N {
+                let s = &ws[k];
+                let r = p.drives[k].wheel_radius;
+                phi += 0.5 * p.drives[k].inertia * (x.w[k] - x0.w[k]).powi(2);
+                let mut pot = s.potential(x.w[k]).0 + s.bearing(x.rho[k]).0;
+                if s.traction > 0.0 {
+                    pot += contact_terms(s.traction, eps, &slip(x, s, k, r)).0;
+                }
+                phi += h * pot;
+            }
+            phi
+        };
+        let mut x = *x0;
+        let mut value = objective(&x);
+        for iteration in 1..=MAX_NEWTON {
+            // Gradient and Hessian, reduced to the body's 3x3 by the wheels' 2x2 blocks.
+            let mut gb =
+                Vector3::new(p.mass * (x.v.x - x0.v.x), p.mass * (x.v.y - x0.v.y), p.inertia * (x.omega - x0.omega));
+            let mut hb = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
+            let mut blocks = [(Matrix2::zeros(), nalgebra::Matrix3x2::zeros(), Vector2::zeros()); N];
+            for k in 0..N {
+                let s = &ws[k];
+                let r = p.drives[k].wheel_radius;
+                let (_, ug, uc) = s.potential(x.w[k]);
+                let (_, bg, bc) = s.bearing(x.rho[k]);
+                let mut a = Matrix2::new(p.drives[k].inertia + h * uc, 0.0, 0.0, h * bc);
+                let mut gw = Vector2::new(p.drives[k].inertia * (x.w[k] - x0.w[k]) + h * ug, h * bg);
+                let mut cpl = nalgebra::Matrix3x2::zeros();
+                if s.traction > 0.0 {
+                    let (_, cg, ck) = contact_terms(s.traction, eps, &slip(&x, s, k, r));
+                    // d sigma / d(vx, vy, omega) = [I | (-p_y, p_x)], d/dw = -r d, d/drho = n.
+                    let jb = nalgebra::Matrix2x3::new(1.0, 0.0, -s.p.y, 0.0, 1.0, s.p.x);
+                    let jw = nalgebra::Matrix2::from_columns(&[-s.d * r, s.n]);
+                    gb += jb.transpose() * cg * h;
+                    gw += jw.transpose() * cg * h;
+                    hb += jb.transpose() * ck * jb * h;
+                    a += jw.transpose() * ck * jw * h;
+                    cpl = jb.transpose() * ck * jw * h;
+                }
+                if a.m22 <= 0.0 {
+                    a.m22 = 1.0; // a free roller off the floor: its spin is undetermined, keep it
+                    gw.y = 0.0;
+                }
+                blocks[k] = (a, cpl, gw);
+            }
+            let mut schur = hb;
+            let mut rhs = -gb;
+            let mut inverses = [Matrix2::zeros(); N];
+            for k in 0..N {
+                let (a, cpl, gw) = &blocks[k];
+                let inv = a.try_inverse().unwrap_or_else(Matrix2::zeros);
+                inverses[k] = inv;
+                schur -= cpl * inv * cpl.transpose();
+                rhs += cpl * (inv * gw);
+            }
+            let Some(db) = schur.cholesky().map(|c| c.solve(&rhs)) else { break };
+            let mut dx: State<N> =
+                State { v: Vector2::new(db.x, db.y), omega: db.z, w: SVector::zeros(), rho: SVector::zeros() };
+            let mut decrement = -(gb.dot(&db));
+            for k in 0..N {
+                let (_, cpl, gw) = &blocks[k];
+                let d = inverses[k] * (-gw - cpl.transpose() * db);
+                dx.w[k] = d.x;
+                dx.rho[k] = d.y;
+                decrement -= gw.dot(&d);
+            }
+            // Converged when the Newton step no longer moves anything measurably (1e-10 m/s
+            // at the contacts): convergence is quadratic, so the error is then far below it.
+            let small = 1e-10;
+            let reach = p.contacts.iter().fold(0.0f64, |m, c| m.max(c.position.norm()));
+            let moved =
+                dx.v.amax()
+                    .max(dx.omega.abs() * reach)
+                    .max(dx.rho.amax())
+                    .max((0..N).fold(0.0f64, |m, k| m.max((dx.w[k] * p.drives[k].wheel_radius).abs())));
+            if moved <= small || !decrement.is_finite() || decrement <= 0.0 {
+                return (x, iteration);
+            }
+            let mut t = 1.0;
+            loop {
+                let trial = State {
+                    v: x.v + dx.v * t,
+                    omega: x.omega + dx.omega * t,
+                    w: x.w + dx.w * t,
+                    rho: x.rho + dx.rho * t,
+                };
+                let v = objective(&trial);
+                if v <= value - 0.25 * t * decrement || t < 1e-10 {
+                    x = trial;
+                    value = v;
+                    break;
+                }
+                t *= 0.5;
+            }
+        }
+        (x, MAX_NEWTON)
+    }
+
     /// Encoder counts (integer ticks) of every wheel.
     pub fn encoder_ticks(&self) -> [i64; N] {
-        let ticks_per_rad =
-            self.params.motor.encoder_ticks_per_motor_rev * self.params.motor.gear_ratio / std::f64::consts::TAU;
         let mut out = [0i64; N];
-        for (o, a) in out.iter_mut().zip(self.wheel_angle.iter()) {
-            *o = (a * ticks_per_rad).floor() as i64;
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = (self.wheel_angle[k] * self.params.drives[k].ticks_per_rad).floor() as i64;
         }
         out
     }
+}
+
+/// The slip velocity of contact `k`: chassis contact point, minus the rim, plus the roller.
+#[inline]
+fn slip<const N: usize>(x: &State<N>, s: &WheelStep, k: usize, r: f64) -> Vector2<f64> {
+    let vc = Vector2::new(x.v.x - x.omega * s.p.y, x.v.y + x.omega * s.p.x);
+    vc - s.d * (r * x.w[k]) + s.n * x.rho[k]
+}
+
+fn in_triangle(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> bool {
+    let cross =
+        |o: &Vector2<f64>, u: &Vector2<f64>, v: &Vector2<f64>| (u.x - o.x) * (v.y - o.y) - (u.y - o.y) * (v.x - o.x);
+    let (d1, d2, d3) = (cross(a, b, p), cross(b, c, p), cross(c, a, p));
+    let neg = d1 < 0.0 || d2 < 0.0 || d3 < 0.0;
+    let pos = d1 > 0.0 || d2 > 0.0 || d3 > 0.0;
+    !(neg && pos)
 }

@@ -1,10 +1,15 @@
 //! Scenario files (TOML): robot, motors, floor, controller, command, faults, timing.
 //!
 //! Every table rejects unknown keys, and a parse error names its line. Every field has
-//! the built-in default robot's value (the paper's kind of small-size-league robot, see
-//! `omni_core::presets`), so a scenario only states what it changes.
+//! the built-in default robot's value (the paper's kind of small-size-league robot, taken
+//! from `omni_core::presets`, the one source of those numbers), so a scenario only states
+//! what it changes. Wheels are numbered from 0 in the order the layout lists them, as in
+//! the log's columns (`rim_0`, ...) and in omni-core (the paper's wheel 1 is wheel 0).
 
+use omni_core::presets as p;
 use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
 
 /// A whole scenario.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -25,6 +30,8 @@ pub struct Scenario {
     /// Scheduled faults.
     #[serde(rename = "fault")]
     pub faults: Vec<FaultSpec>,
+    /// What the robot's software can sense besides its encoders.
+    pub sensors: SensorsSpec,
     /// Duration and integration.
     pub sim: SimSpec,
 }
@@ -39,6 +46,7 @@ impl Default for Scenario {
             controller: ControllerSpec::default(),
             command: CommandSpec::default(),
             faults: Vec::new(),
+            sensors: SensorsSpec::default(),
             sim: SimSpec::default(),
         }
     }
@@ -120,20 +128,43 @@ pub struct RobotSpec {
     pub wheel_radius: f64,
     /// Inertia of one wheel about its axle, kg m^2.
     pub wheel_inertia: f64,
+    /// How the robot as built differs from what its firmware assumes.
+    pub mismatch: MismatchSpec,
 }
 
 impl Default for RobotSpec {
     fn default() -> Self {
         Self {
-            layout: LayoutSpec::Symmetric4 { phi_deg: 30.0, radius: 0.08 },
-            mass: 2.5,
-            alpha: 0.5,
+            layout: LayoutSpec::Symmetric4 { phi_deg: p::PHI_DEG, radius: p::ROBOT_RADIUS },
+            mass: p::MASS,
+            alpha: p::ALPHA,
             inertia: None,
-            com_height: 0.04,
-            wheel_radius: 0.025,
-            wheel_inertia: 1.5e-5,
+            com_height: p::COM_HEIGHT,
+            wheel_radius: p::WHEEL_RADIUS,
+            wheel_inertia: p::WHEEL_INERTIA,
+            mismatch: MismatchSpec::default(),
         }
     }
+}
+
+/// The plant's parameters as relative errors against the firmware's (the firmware always
+/// uses the nominal values): `0.02` means 2 % more in the plant. Per-wheel lists give one
+/// value per wheel (wheel 0 first); an empty list means no error.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MismatchSpec {
+    /// Relative error of each wheel's radius.
+    pub wheel_radius: Vec<f64>,
+    /// Error of each wheel's drive direction, degrees (counter-clockwise).
+    pub drive_angle_deg: Vec<f64>,
+    /// Relative error of every motor's torque and back-EMF constant.
+    pub motor_constant: f64,
+    /// Relative error of every motor's resistance.
+    pub resistance: f64,
+    /// Relative error of the mass.
+    pub mass: f64,
+    /// Relative error of the moment of inertia.
+    pub inertia: f64,
 }
 
 /// A brushed DC motor with gearbox and encoder (defaults: Maxon EC 45 flat 50 W, 24 V).
@@ -164,23 +195,28 @@ pub struct MotorSpec {
     pub current_limit: f64,
     /// Encoder ticks per motor revolution.
     pub encoder_ticks_per_motor_rev: f64,
+    /// Internal resistance of the battery and its wiring, ohm: the bus voltage sags by it
+    /// times the current drawn.
+    pub battery_resistance: f64,
 }
 
 impl Default for MotorSpec {
     fn default() -> Self {
         Self {
-            resistance: 0.942,
-            inductance: 0.363e-3,
-            torque_constant: 0.036,
-            speed_constant_rpm_per_v: 265.0,
-            rotor_inertia: 135e-7,
-            gear_ratio: 50.0 / 15.0,
-            efficiency: 0.9,
+            resistance: p::RESISTANCE,
+            inductance: p::INDUCTANCE,
+            torque_constant: p::TORQUE_CONSTANT,
+            speed_constant_rpm_per_v: p::SPEED_CONSTANT_RPM_PER_V,
+            rotor_inertia: p::ROTOR_INERTIA,
+            gear_ratio: p::GEAR_RATIO,
+            efficiency: p::EFFICIENCY,
             viscous_friction: 2e-6,
             coulomb_friction: 2e-3,
-            supply_voltage: 24.0,
-            current_limit: 8.0,
-            encoder_ticks_per_motor_rev: 4096.0,
+            supply_voltage: p::SUPPLY_VOLTAGE,
+            current_limit: p::CURRENT_LIMIT,
+            encoder_ticks_per_motor_rev: p::ENCODER_TICKS_PER_MOTOR_REV,
+            // A 6S LiPo of a few Ah: about 8 milliohm per cell, plus connectors and wiring.
+            battery_resistance: 0.06,
         }
     }
 }
@@ -220,7 +256,7 @@ pub struct FloorSpec {
 
 impl Default for FloorSpec {
     fn default() -> Self {
-        Self { mu: 0.8, slip_speed: 0.01, roller_viscous: 0.05, roller_coulomb: 0.005, patches: Vec::new() }
+        Self { mu: p::MU, slip_speed: 1e-3, roller_viscous: 0.05, roller_coulomb: 0.005, patches: Vec::new() }
     }
 }
 
@@ -258,8 +294,11 @@ pub struct ControllerSpec {
     pub command_rate_hz: f64,
     /// Delay of the encoder samples, s (rounded to integration steps).
     pub sensor_delay: f64,
-    /// Whether the firmware learns of a failed motor (after the fault's `detect_after`).
-    pub detect_motor_failure: bool,
+    /// Time from taking a sample to applying its output, s (the firmware's computation and
+    /// the driver's update). The step itself takes about 12 us on a 168 MHz Cortex-M4F.
+    pub compute_latency: f64,
+    /// Share of the odometry's rotation taken from the gyro, 0 to 1 (needs `[sensors.gyro]`).
+    pub gyro_weight: f64,
 }
 
 impl Default for ControllerSpec {
@@ -268,19 +307,20 @@ impl Default for ControllerSpec {
             rate_hz: 1000.0,
             mode: omni_core::ControlMode::Decoupled,
             allocation: omni_core::AllocationMode::LeastEnergy,
-            translation_tau: 0.04,
-            rotation_tau: 0.025,
-            max_acceleration: 4.0,
-            max_angular_acceleration: 60.0,
+            translation_tau: p::TRANSLATION_TAU,
+            rotation_tau: p::ROTATION_TAU,
+            max_acceleration: p::MAX_ACCELERATION,
+            max_angular_acceleration: p::MAX_ANGULAR_ACCELERATION,
             max_jerk: None,
-            max_wheel_speed: 4.0,
-            mu: 0.8,
+            max_wheel_speed: p::MAX_WHEEL_SPEED,
+            mu: p::MU,
             load_transfer: false,
             slip_threshold: 0.12,
-            command_timeout: 0.1,
+            command_timeout: p::COMMAND_TIMEOUT,
             command_rate_hz: 100.0,
             sensor_delay: 0.0,
-            detect_motor_failure: true,
+            compute_latency: 0.0,
+            gyro_weight: 0.0,
         }
     }
 }
@@ -359,13 +399,11 @@ pub struct FaultSpec {
     /// Encoder noise amplitude, ticks (uniform, `encoder_noise`).
     #[serde(default)]
     pub ticks: u32,
-    /// The firmware learns of a motor failure this long after it happens, s.
-    #[serde(default = "default_detect_after")]
-    pub detect_after: f64,
-}
-
-fn default_detect_after() -> f64 {
-    0.05
+    /// For `motor_failure`: the simulator tells the firmware this long after the failure, s
+    /// (as a motor driver's fault line would). Absent: it is never told, and only the
+    /// controller's own motor monitor can find the failure.
+    #[serde(default)]
+    pub announce_after: Option<f64>,
 }
 
 /// The kinds of fault.
@@ -384,6 +422,66 @@ pub enum FaultKind {
     NanSample,
 }
 
+/// What the robot's software senses besides its encoders. Each sensor has realistic
+/// defaults for a small-size-league robot; `enabled = false` removes it.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsSpec {
+    /// A rate gyro about the vertical axis, read by the firmware every control tick.
+    pub gyro: GyroSpec,
+    /// An external pose sensor (the league's overhead vision), read by the off-board
+    /// software that sends the commands (the waypoint follower).
+    pub pose: PoseSpec,
+}
+
+/// A MEMS rate gyro. Defaults: 0.1 deg/s white noise per sample (a BMI088-class gyro at
+/// 1 kHz, after its filter), a constant bias of 0.2 deg/s left after calibration, and a
+/// bias random walk of 0.005 deg/s per square-root second.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GyroSpec {
+    /// Whether the robot has it.
+    pub enabled: bool,
+    /// Standard deviation of the white noise of one sample, deg/s.
+    pub noise_deg_s: f64,
+    /// Constant bias, deg/s.
+    pub bias_deg_s: f64,
+    /// Random walk of the bias, deg/s per square-root second.
+    pub bias_drift_deg_s: f64,
+}
+
+impl Default for GyroSpec {
+    fn default() -> Self {
+        Self { enabled: true, noise_deg_s: 0.1, bias_deg_s: 0.2, bias_drift_deg_s: 0.005 }
+    }
+}
+
+/// An overhead camera system. Defaults (SSL-Vision): 60 frames per second, 2 mm and 0.5
+/// degree of noise (standard deviations), 30 ms from exposure to the off-board software,
+/// 2 % of frames lost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoseSpec {
+    /// Whether there is one (without it the waypoint follower cannot run).
+    pub enabled: bool,
+    /// Frames per second.
+    pub rate_hz: f64,
+    /// Standard deviation of each position coordinate, m.
+    pub noise_m: f64,
+    /// Standard deviation of the heading, degrees.
+    pub noise_deg: f64,
+    /// Time from exposure to delivery, s.
+    pub latency: f64,
+    /// Share of frames lost, 0 to 1.
+    pub dropout: f64,
+}
+
+impl Default for PoseSpec {
+    fn default() -> Self {
+        Self { enabled: true, rate_hz: 60.0, noise_m: 0.002, noise_deg: 0.5, latency: 0.03, dropout: 0.02 }
+    }
+}
+
 /// Time and integration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -400,20 +498,24 @@ pub struct SimSpec {
 
 impl Default for SimSpec {
     fn default() -> Self {
-        Self { duration: 5.0, step: 5e-5, seed: 1, log_every: 1 }
+        Self { duration: 5.0, step: DEFAULT_STEP, seed: 1, log_every: 1 }
     }
 }
 
+/// The default integration step, s: chosen by the validation tests' accuracy (see
+/// `crates/omni-sim/tests/validation.rs`), not by stability, which holds at any step.
+pub const DEFAULT_STEP: f64 = 5e-4;
+
 impl Scenario {
     /// Parses TOML; errors name the line and column.
-    pub fn from_toml(text: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| e.to_string())
+    pub fn from_toml(text: &str) -> Result<Self, SimError> {
+        toml::from_str(text).map_err(|e| SimError::Parse { path: None, message: e.to_string() })
     }
 
     /// Reads and parses a TOML file.
-    pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Self::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn load(path: &std::path::Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.into(), source })?;
+        toml::from_str(&text).map_err(|e| SimError::Parse { path: Some(path.into()), message: e.to_string() })
     }
 
     /// The built-in demo: the default robot drives a 1 m square while turning a quarter turn
@@ -436,7 +538,7 @@ impl Scenario {
                 start: 6.0,
                 end: None,
                 ticks: 0,
-                detect_after: 0.05,
+                announce_after: Some(0.05),
             }],
             sim: SimSpec { duration: 12.0, ..SimSpec::default() },
             ..Self::default()

@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use crate::log::Log;
 use crate::plant::Plant;
-use crate::scenario::{CommandSpec, Scenario};
+use crate::scenario::Scenario;
 
 /// Slip events closer than this are one event, s.
 const MERGE_GAP: f64 = 0.02;
@@ -56,8 +56,30 @@ pub struct Summary {
     pub peak_force_over_limit: f64,
     /// Whether the robot was still omnidirectional at the end.
     pub omnidirectional: bool,
-    /// Simulated steps per wall-clock second (set by the caller that timed the run).
-    pub steps_per_second: Option<f64>,
+    /// The robot tipped over (its zero-moment point left the wheels' support polygon): the
+    /// planar model ends there, and so does the run.
+    pub tipped: bool,
+    /// When it tipped, s.
+    pub tipped_at_s: Option<f64>,
+    /// The wheel whose load reached zero as it tipped.
+    pub tipped_wheel: Option<usize>,
+    /// The first time a wheel's load reached zero (it lifted), s; lifted-wheel faults excluded.
+    pub wheel_lift_at_s: Option<f64>,
+    /// That wheel.
+    pub wheel_lift_wheel: Option<usize>,
+    /// Time from the first motor failure to the firmware dropping that motor from its
+    /// allocation (by its own monitor, or when the simulator announced it), ms; `None` when
+    /// no motor failed or it was never found.
+    pub motor_failure_detected_after_ms: Option<f64>,
+    /// The mechanical energy balance's error at the end, J: kinetic energy gained minus
+    /// (shaft work - friction - sliding - roller bearings - the integrator's dissipation).
+    pub energy_balance_error_j: f64,
+    /// The integrator's own dissipation (implicit Euler), J.
+    pub integrator_dissipation_j: f64,
+    /// Newton iterations per plant step, the largest.
+    pub solver_iterations_max: usize,
+    /// Simulated seconds per wall-clock second (set by the caller that timed the run).
+    pub sim_seconds_per_wall_second: Option<f64>,
 }
 
 fn rms(x: &[f64]) -> f64 {
@@ -70,7 +92,8 @@ fn max_abs(x: &[f64]) -> f64 {
 }
 
 /// Computes the summary from the log and the final plant.
-pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>, command: &CommandSpec) -> Summary {
+pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> Summary {
+    let command = &s.command;
     let col = |name: &str| log.column(name).unwrap_or(&[]);
     let t = col("t");
     let waypoints = command.segments.is_empty() && !command.waypoints.is_empty();
@@ -133,6 +156,16 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>, comm
         }
     }
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    // Motor failure: the first row a motor is out, the first row after it the firmware drops it.
+    let (ok, healthy) = (per_wheel("motor_ok"), per_wheel("healthy"));
+    let failed_at = (0..N).filter_map(|k| ok[k].iter().position(|v| *v < 0.5).map(|r| (r, k))).min();
+    let motor_failure_detected_after_ms =
+        failed_at.and_then(|(r, k)| healthy[k].iter().skip(r).position(|v| *v < 0.5).map(|d| (t[r + d] - t[r]) * 1e3));
+    let e = &plant.energy;
+    let kinetic_0 = 0.0; // every run starts at rest
+    let mechanical = e.shaft_work - e.motor_friction - e.contact - e.rollers - e.integrator;
+    let energy_balance_error_j = (plant.kinetic_energy() - kinetic_0 - mechanical).abs();
+    let iterations = col("solver_iterations").iter().fold(0.0f64, |m, v| m.max(*v)) as usize;
     Summary {
         scenario: s.name.clone(),
         duration_s: plant.time,
@@ -147,11 +180,20 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>, comm
         detection_latency_mean_ms: mean(&latencies),
         detection_latency_max_ms: latencies.iter().copied().fold(f64::NAN, f64::max),
         false_alarms,
-        energy_j: plant.energy,
+        energy_j: plant.energy.battery,
         peak_current_a,
         peak_force_over_limit,
         omnidirectional: col("omnidirectional").last().is_some_and(|v| *v > 0.5),
-        steps_per_second: None,
+        tipped: plant.tipped.is_some(),
+        tipped_at_s: plant.tipped.map(|e| e.time),
+        tipped_wheel: plant.tipped.map(|e| e.wheel),
+        wheel_lift_at_s: plant.first_lift.map(|e| e.time),
+        wheel_lift_wheel: plant.first_lift.map(|e| e.wheel),
+        motor_failure_detected_after_ms,
+        energy_balance_error_j,
+        integrator_dissipation_j: e.integrator,
+        solver_iterations_max: iterations,
+        sim_seconds_per_wall_second: None,
     }
 }
 
@@ -184,9 +226,34 @@ impl Summary {
             ("peak current".into(), format!("{:.2} A", self.peak_current_a)),
             ("peak force / traction limit".into(), format!("{:.2}", self.peak_force_over_limit)),
             ("drive".into(), if self.omnidirectional { "omnidirectional".into() } else { "degraded".into() }),
+            (
+                "tipped over".into(),
+                match (self.tipped_at_s, self.tipped_wheel) {
+                    (Some(t), Some(k)) => format!("yes, at {t:.3} s (wheel {k} lifted); the run stops there"),
+                    _ => "no".into(),
+                },
+            ),
+            (
+                "wheel lifted".into(),
+                match (self.wheel_lift_at_s, self.wheel_lift_wheel) {
+                    (Some(t), Some(k)) => format!("wheel {k} at {t:.3} s"),
+                    _ => "never".into(),
+                },
+            ),
+            (
+                "motor failure found".into(),
+                self.motor_failure_detected_after_ms.map_or("-".into(), |ms| format!("after {ms:.0} ms")),
+            ),
+            (
+                "energy balance".into(),
+                format!(
+                    "error {:.1e} J (integrator dissipation {:.3} J)",
+                    self.energy_balance_error_j, self.integrator_dissipation_j
+                ),
+            ),
         ];
-        if let Some(sps) = self.steps_per_second {
-            rows.push(("speed".into(), format!("{sps:.0} integration steps per second")));
+        if let Some(speed) = self.sim_seconds_per_wall_second {
+            rows.push(("speed".into(), format!("{speed:.0} simulated seconds per wall-clock second")));
         }
         let width = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         rows.iter().map(|(k, v)| format!("{k:<width$}  {v}\n")).collect()

@@ -6,13 +6,15 @@ use approx::assert_relative_eq;
 use nalgebra::{Matrix3, SVector};
 use omni_core::Twist;
 use omni_sim::experiments::default_params;
-use omni_sim::plant::{Drive, Plant, WheelFaults};
+use omni_sim::plant::{Input, Plant, WheelFaults};
 use omni_sim::scenario::{FaultKind, FaultSpec, SegmentSpec};
 use omni_sim::{Scenario, run};
 
 fn frictionless_motors(p: &mut omni_sim::plant::Params<4>) {
-    p.motor.viscous_friction = 0.0;
-    p.motor.coulomb_friction = 0.0;
+    for d in &mut p.drives {
+        d.viscous_friction = 0.0;
+        d.coulomb_friction = 0.0;
+    }
     p.floor.roller_viscous = 0.0;
     p.floor.roller_coulomb = 0.0;
 }
@@ -22,7 +24,7 @@ fn frictionless_motors(p: &mut omni_sim::plant::Params<4>) {
 fn no_slip_acceleration(p: &omni_sim::plant::Params<4>, f: &SVector<f64, 4>) -> nalgebra::Vector3<f64> {
     let d = *p.layout.velocity_coupling();
     let m = Matrix3::from_diagonal(&nalgebra::Vector3::new(p.mass, p.mass, p.inertia));
-    let j = p.wheel_inertia / (p.wheel_radius * p.wheel_radius);
+    let j = p.drives[0].inertia / (p.drives[0].wheel_radius * p.drives[0].wheel_radius);
     (m + d.transpose() * d * j).try_inverse().unwrap() * (d.transpose() * f)
 }
 
@@ -39,15 +41,17 @@ fn constant_forces_give_a_equals_c_f() {
         frictionless_motors(&mut p);
         p.floor.mu = 1.5; // no slip beyond the law's creep of slip_speed * f / (mu N)
         p.com_height = 0.0; // no load transfer
-        p.wheel_inertia = 1e-6;
+        for d in &mut p.drives {
+            d.inertia = 1e-6;
+        }
         let robot = omni_core::Robot::with_inertia(p.layout.clone(), p.mass, p.inertia).unwrap();
         let exact = no_slip_acceleration(&p, &f);
-        let r = p.wheel_radius;
+        let r = p.drives[0].wheel_radius;
         let mut plant = Plant::new(p);
         let h: f64 = 2e-7;
         let dt = 0.02;
         for _ in 0..(dt / h).round() as usize {
-            plant.step(&Drive::Torques(f * r), &WheelFaults::default(), h);
+            plant.step(&Input::Torques(f * r), &WheelFaults::default(), h);
         }
         let got = plant.body_twist().to_vector();
         assert_relative_eq!(got, exact * dt, epsilon = 1e-4 * got.norm());
@@ -70,18 +74,18 @@ fn constant_forces_give_a_equals_c_f() {
 fn constant_forces_with_wheel_inertia_asymmetric() {
     let mut s = Scenario::default();
     s.robot.layout = omni_sim::scenario::LayoutSpec::Asymmetric4 { phi_deg: 30.0, theta_deg: 50.0, radius: 0.08 };
-    let (mut p, _, _) = omni_sim::sim::build::<4>(&s).unwrap();
+    let mut p = omni_sim::model::build::<4>(&s).unwrap().plant;
     frictionless_motors(&mut p);
     p.floor.mu = 5.0;
     p.com_height = 0.0;
     let a = no_slip_acceleration(&p, &SVector::<f64, 4>::new(-1.0, -1.0, 1.0, 1.0));
     let d = *p.layout.velocity_coupling();
-    let r = p.wheel_radius;
+    let r = p.drives[0].wheel_radius;
     let f = SVector::<f64, 4>::new(-1.0, -1.0, 1.0, 1.0);
     let mut plant = Plant::new(p);
     let (h, dt): (f64, f64) = (2e-6, 0.1);
     for _ in 0..(dt / h).round() as usize {
-        plant.step(&Drive::Torques(f * r), &WheelFaults::default(), h);
+        plant.step(&Input::Torques(f * r), &WheelFaults::default(), h);
     }
     // (With wheel inertia the asymmetric robot also turns a little: D^T D is not diagonal.)
     assert_relative_eq!(plant.body_twist().to_vector(), a * dt, epsilon = 1e-2 * (a * dt).norm());
@@ -106,7 +110,7 @@ fn pure_rotation() {
     let mut plant = Plant::new(p);
     let f = SVector::<f64, 4>::repeat(0.5);
     for _ in 0..4000 {
-        plant.step(&Drive::Torques(f * 0.025), &WheelFaults::default(), 5e-5);
+        plant.step(&Input::Torques(f * 0.025), &WheelFaults::default(), 5e-5);
     }
     assert!(plant.omega > 1.0);
     assert!(plant.position.norm() < 1e-9 && plant.velocity.norm() < 1e-9, "{:?}", plant.position);
@@ -118,9 +122,10 @@ fn pure_rotation() {
 fn free_motor_step_response() {
     let mut p = default_params().unwrap();
     frictionless_motors(&mut p);
-    let ke = p.back_emf_constant();
-    let (g, kt, eta, res) = (p.motor.gear_ratio, p.motor.torque_constant, p.motor.efficiency, p.motor.resistance);
-    let tau = p.wheel_inertia * res / (eta * g * g * kt * ke);
+    let d = &p.drives[0];
+    let ke = d.back_emf_constant;
+    let (g, kt, eta, res) = (d.gear_ratio, d.torque_constant, d.efficiency, d.resistance);
+    let tau = d.inertia * res / (eta * g * g * kt * ke);
     let mut plant = Plant::new(p);
     let lifted = WheelFaults { motor_failed: [false; 4], lifted: [true; 4] };
     let volts = SVector::<f64, 4>::repeat(6.0);
@@ -128,7 +133,7 @@ fn free_motor_step_response() {
     let mut t = 0.0;
     let mut at_tau = None;
     while t < 6.0 * tau {
-        plant.step(&Drive::Voltages(volts), &lifted, h);
+        plant.step(&Input::Voltages(volts), &lifted, h);
         t += h;
         if at_tau.is_none() && t >= tau {
             at_tau = Some(plant.wheel_speed[0] * g);
@@ -149,7 +154,7 @@ fn no_drift_and_energy_conserved() {
     frictionless_motors(&mut p);
     let mut plant = Plant::new(p.clone());
     for _ in 0..10_000 {
-        plant.step(&Drive::Torques(SVector::zeros()), &WheelFaults::default(), 5e-5);
+        plant.step(&Input::Torques(SVector::zeros()), &WheelFaults::default(), 5e-5);
     }
     assert_eq!(plant.position.norm(), 0.0);
     assert_eq!(plant.heading, 0.0);
@@ -158,7 +163,7 @@ fn no_drift_and_energy_conserved() {
         plant.set_body_twist(&twist);
         let e0 = plant.kinetic_energy();
         for _ in 0..20_000 {
-            plant.step(&Drive::Torques(SVector::zeros()), &WheelFaults::default(), 5e-5);
+            plant.step(&Input::Torques(SVector::zeros()), &WheelFaults::default(), 5e-5);
         }
         assert_relative_eq!(plant.kinetic_energy(), e0, epsilon = 1e-9 * e0);
         if twist.omega == 0.0 {
@@ -175,7 +180,7 @@ fn converges_as_the_step_is_halved() {
         let mut plant = Plant::new(default_params().unwrap());
         let v = SVector::<f64, 4>::new(8.0, -8.0, -8.0, 8.0);
         for _ in 0..(0.2 / h).round() as usize {
-            plant.step(&Drive::Voltages(v), &WheelFaults::default(), h);
+            plant.step(&Input::Voltages(v), &WheelFaults::default(), h);
         }
         plant.position.x
     };
@@ -200,7 +205,7 @@ fn deterministic() {
         start: 0.2,
         end: Some(0.6),
         ticks: 3,
-        detect_after: 0.0,
+        announce_after: None,
     });
     let a = run(&s, &mut |_| {}).unwrap();
     let b = run(&s, &mut |_| {}).unwrap();
@@ -213,9 +218,9 @@ fn deterministic() {
 /// Scenario files: unknown keys rejected with their line; every shipped scenario parses.
 #[test]
 fn scenario_files() {
-    let err = Scenario::from_toml("name = \"x\"\n[robot]\nmass = 2.0\nmas = 3.0\n").unwrap_err();
+    let err = Scenario::from_toml("name = \"x\"\n[robot]\nmass = 2.0\nmas = 3.0\n").unwrap_err().to_string();
     assert!(err.contains("line 4") && err.contains("mas"), "{err}");
-    let err = Scenario::from_toml("[robot.layout]\nkind = \"triangle\"\n").unwrap_err();
+    let err = Scenario::from_toml("[robot.layout]\nkind = \"triangle\"\n").unwrap_err().to_string();
     assert!(err.contains("line"), "{err}");
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
     let mut n = 0;
@@ -233,7 +238,7 @@ fn scenario_files() {
     // Bad values are errors, not panics.
     let mut s = Scenario::default();
     s.sim.step = 0.0;
-    assert!(run(&s, &mut |_| {}).unwrap_err().contains("sim.step"));
+    assert!(run(&s, &mut |_| {}).unwrap_err().to_string().contains("sim.step"));
     let mut s = Scenario::default();
     s.faults.push(FaultSpec {
         kind: FaultKind::LiftedWheel,
@@ -241,9 +246,9 @@ fn scenario_files() {
         start: 0.0,
         end: None,
         ticks: 0,
-        detect_after: 0.0,
+        announce_after: None,
     });
-    assert!(run(&s, &mut |_| {}).unwrap_err().contains("wheel 7"));
+    assert!(run(&s, &mut |_| {}).unwrap_err().to_string().contains("wheel 7"));
 }
 
 /// Dropped and NaN samples never reach the motors, and the run goes on.
@@ -258,7 +263,7 @@ fn dropped_and_nan_samples() {
         start: 0.3,
         end: Some(0.303),
         ticks: 0,
-        detect_after: 0.0,
+        announce_after: None,
     });
     s.faults.push(FaultSpec {
         kind: FaultKind::NanSample,
@@ -266,7 +271,7 @@ fn dropped_and_nan_samples() {
         start: 0.4,
         end: Some(0.402),
         ticks: 0,
-        detect_after: 0.0,
+        announce_after: None,
     });
     let r = run(&s, &mut |_| {}).unwrap();
     let faults = r.log.column("faults").unwrap();
@@ -274,28 +279,35 @@ fn dropped_and_nan_samples() {
     assert_eq!(rejected, 5);
     // Only the logged samples themselves hold the NaN.
     for (n, c) in r.log.columns() {
-        assert!(n == "cross_track" || n.starts_with("measured_") || c.iter().all(|x| x.is_finite()), "{n}");
+        let may_be_nan = n == "cross_track" || n.starts_with("measured_") || n.starts_with("pose_meas_");
+        assert!(may_be_nan || c.iter().all(|x| x.is_finite()), "{n}");
     }
     let vx = *r.log.column("vx").unwrap().last().unwrap();
     assert!((vx - 1.0).abs() < 0.02, "vx = {vx}");
 }
 
-/// A sensor delay makes the loop worse but not unstable, and changes the run.
+/// A sensor delay shifts the encoder samples by the delay (they match the true rim speeds of
+/// 3 ms earlier, not of now), and the loop stays stable.
 #[test]
 fn sensor_delay() {
     let mut s = short(Scenario::default(), 1.0);
-    // Gentle enough that the traction limits never bind: only the delay differs.
     s.command.segments =
         vec![SegmentSpec { duration: 1.0, vx: 0.5, vy: 0.0, omega: 0.5, frame: omni_core::Frame::Body }];
-    let prompt = run(&s, &mut |_| {}).unwrap();
     s.controller.sensor_delay = 0.003;
     let late = run(&s, &mut |_| {}).unwrap();
     let end = |r: &omni_sim::RunResult, n: &str| *r.log.column(n).unwrap().last().unwrap();
     assert!((end(&late, "vx") - 0.5).abs() < 0.01 && (end(&late, "omega") - 0.5).abs() < 0.02);
-    assert!(
-        late.summary.tracking_rms > prompt.summary.tracking_rms,
-        "{} vs {}",
-        late.summary.tracking_rms,
-        prompt.summary.tracking_rms
-    );
+    // During the first 0.2 s (the wheels accelerate): the sample taken at tick k is the
+    // mean rim speed of the period that ended `delay` before it, i.e. the period of tick
+    // k - 4 (rim speeds are logged at the end of each period, samples at its start).
+    let (m, rim) = (late.log.column("measured_0").unwrap(), late.log.column("rim_0").unwrap());
+    let mismatch = |shift: usize| -> f64 {
+        let n = 200;
+        ((shift + 1)..n).map(|k| (m[k] - 0.5 * (rim[k - shift] + rim[k - shift - 1])).powi(2)).sum::<f64>().sqrt()
+    };
+    // What is left at the right shift is the encoders' quantisation (11.5 mm/s per tick).
+    let errors: Vec<f64> = (0..8).map(mismatch).collect();
+    let best = (0..8).min_by(|a, b| errors[*a].total_cmp(&errors[*b])).unwrap();
+    assert_eq!(best, 4, "{errors:?}");
+    assert!(errors[4] < 0.5 * errors[0], "{errors:?}");
 }
