@@ -106,7 +106,7 @@ impl Log {
     }
 
     /// Visits every (name, value) of a row, in column order.
-    fn fields(r: &Row, f: &mut dyn FnMut(&dyn Fn() -> String, f64)) {
+    fn fields(r: &Row, mut f: impl FnMut(&dyn Fn() -> String, f64)) {
         let scalars: [(&str, f64); 30] = [
             ("t", r.t),
             ("x", r.position.x),
@@ -185,14 +185,14 @@ impl Log {
     pub fn push(&mut self, row: Row) {
         if self.names.is_empty() {
             let (names, columns, cap) = (&mut self.names, &mut self.columns, self.capacity);
-            Self::fields(&row, &mut |name, _| {
+            Self::fields(&row, |name, _| {
                 names.push(name());
                 columns.push(Vec::with_capacity(cap));
             });
         }
         let mut k = 0;
         let columns = &mut self.columns;
-        Self::fields(&row, &mut |_, v| {
+        Self::fields(&row, |_, v| {
             if let Some(c) = columns.get_mut(k) {
                 c.push(v);
             }

@@ -25,10 +25,14 @@
 //! method with a backtracking line search finds it (no step size, friction stiffness or
 //! `slip_speed` makes it unstable). The error is first order in `h`.
 //!
+//! The motors' back-EMF is that of the step's mean wheel speed and the positions advance by
+//! the trapezoidal rule, so that for smooth motion the forces are the step's mean forces
+//! and positions are second-order accurate; where the friction law is stiff the implicit
+//! step is what keeps it stable.
+//!
 //! Every force acts on both bodies it joins, and the energy balance closes exactly, step by
 //! step (see [`Energy`]): the change of kinetic energy equals the motors' shaft work minus
-//! the friction in the gearboxes, the contacts and the roller bearings, minus the
-//! integrator's own dissipation `1/2 |x - x_0|^2_M` (first order in `h`).
+//! the friction in the gearboxes, the contacts and the roller bearings.
 
 use nalgebra::{Matrix2, Matrix3, SVector, Vector2, Vector3};
 use omni_core::traction::{GRAVITY, LoadTransferModel, normal_loads_with};
@@ -40,8 +44,8 @@ use crate::scenario::{FloorSpec, PatchSpec};
 pub const MOTOR_FRICTION_SPEED: f64 = 1.0;
 
 /// The largest number of Newton iterations per step (each reduces the error quadratically
-/// near the solution; 4 to 8 are typical at a stick-slip transition, 1 or 2 otherwise).
-const MAX_NEWTON: usize = 60;
+/// near the solution; 1 or 2 are typical, a few more at a stick-slip transition).
+const MAX_NEWTON: usize = 50;
 
 /// One drive: a brushed DC motor, its gearbox, the wheel it turns and the wheel's encoder.
 #[derive(Clone, Debug, PartialEq)]
@@ -169,7 +173,11 @@ pub struct Contacts<const N: usize> {
 
 /// Energies since the start, J. Three balances hold to rounding at every step:
 ///
-/// * mechanical: `kinetic - kinetic_0 = shaft_work - motor_friction - contact - rollers - integrator`;
+/// * mechanical: `kinetic - kinetic_0 = shaft_work - motor_friction - contact - rollers`, each
+///   power evaluated at the step's mean velocity `(x_0 + x)/2`: dotting implicit Euler's
+///   equations `M (x - x_0) = h F(x)` with it gives the change of kinetic energy exactly, so
+///   the integrator's own dissipation is inside these terms (they tend to the physical
+///   dissipation as the step shrinks);
 /// * electrical: `battery = battery_loss + copper + inductive + conversion + disconnect`;
 /// * the motors: `conversion + constant_mismatch = shaft_work + gearbox` (the back-EMF's
 ///   power plus the difference of the two motor constants is the rotor's work, of which the
@@ -200,8 +208,6 @@ pub struct Energy {
     pub contact: f64,
     /// Lost in the rollers' bearings.
     pub rollers: f64,
-    /// The implicit integrator's numerical dissipation, `1/2 |x - x_0|^2_M` per step.
-    pub integrator: f64,
 }
 
 /// A wheel's load reached zero, or the robot tipped over.
@@ -253,29 +259,24 @@ pub struct Plant<const N: usize> {
     /// The robot tipped over: its zero-moment point left the support polygon. The planar
     /// model ends there; the run stops.
     pub tipped: Option<LiftEvent>,
-    /// Newton iterations of the last step.
+    /// Gradient evaluations of the last step's solve (1 when the guess was already right).
     pub iterations: usize,
     load_model: Option<LoadTransferModel<f64, N>>,
+    /// The last step's change of the unknowns and its length, for the next step's guess.
+    last_change: Option<(State<N>, f64)>,
+    /// `cos(gamma_i)` of each wheel (to turn the load model's limits into loads).
+    drive_shares: SVector<f64, N>,
+    /// `exp(-h R / L)` of each motor for the step length `.0` (steps mostly repeat).
+    decay: (f64, [f64; N]),
 }
 
-/// The contact's regularised Coulomb potential `L (sqrt(|s|^2 + eps^2) - eps)`, its gradient
-/// (the negative of the floor's force) and its Hessian.
-fn contact_terms(limit: f64, eps: f64, s: &Vector2<f64>) -> (f64, Vector2<f64>, Matrix2<f64>) {
-    let n2 = s.norm_squared();
-    let root = (n2 + eps * eps).sqrt();
-    let value = limit * (n2 / (root + eps)); // = L (root - eps), without cancellation
-    let grad = s * (limit / root);
-    let hess = (Matrix2::identity() * root * root - s * s.transpose()) * (limit / (root * root * root));
-    (value, grad, hess)
-}
-
-/// `c (sqrt(x^2 + e^2) - e)`: a regularised `c |x|`, with gradient and second derivative.
-fn smooth_abs(c: f64, e: f64, x: f64) -> (f64, f64, f64) {
-    if c == 0.0 {
-        return (0.0, 0.0, 0.0);
-    }
-    let root = (x * x + e * e).sqrt();
-    (c * x * x / (root + e), c * x / root, c * e * e / (root * root * root))
+/// A regularised Coulomb friction `c sign(x)`: the force `c x / (|x| + e)` and its slope
+/// `c e / (|x| + e)^2` (the gradient and curvature of the convex potential
+/// `c (|x| - e ln(1 + |x|/e))`; no square root).
+#[inline]
+fn coulomb(c: f64, e: f64, x: f64) -> (f64, f64) {
+    let d = x.abs() + e;
+    (c * x / d, c * e / (d * d))
 }
 
 /// Per-wheel data of one step: the motor's current as an affine function of the new wheel
@@ -309,39 +310,33 @@ impl WheelStep {
         (self.alpha - self.beta * w).clamp(-self.limit, self.limit)
     }
 
-    /// The wheel's potential `U(w)` (motor, external torque, friction), gradient, curvature.
+    /// The gradient and curvature of the wheel's potential `U(w)`: the motor's torque (its
+    /// negative), an external torque (its negative), and the gearbox friction (the friction
+    /// torque, returned as the third value too).
+    #[inline]
     fn potential(&self, w: f64) -> (f64, f64, f64) {
-        let (mut u, mut g, mut c) = (0.0, 0.0, 0.0);
+        let (mut g, mut c) = (0.0, 0.0);
         if self.powered {
             let raw = self.alpha - self.beta * w;
             let k = self.torque_per_amp;
             if raw.abs() <= self.limit {
-                // -integral of k (alpha - beta w) dw
-                u -= k * (self.alpha * w - 0.5 * self.beta * w * w);
                 g -= k * raw;
                 c += k * self.beta;
             } else {
-                let i = raw.signum() * self.limit;
-                // Continuous with the affine part at the clamp: only the slope matters
-                // for the minimiser; the constant keeps the potential continuous.
-                let w_edge = (self.alpha - i) / self.beta.max(f64::MIN_POSITIVE);
-                let u_edge = -k * (self.alpha * w_edge - 0.5 * self.beta * w_edge * w_edge);
-                u += u_edge - k * i * (w - w_edge);
-                g -= k * i;
+                g -= k * raw.signum() * self.limit;
             }
         }
-        u -= self.torque * w;
         g -= self.torque;
-        u += 0.5 * self.viscous * w * w;
-        g += self.viscous * w;
-        c += self.viscous;
-        let (cu, cg, cc) = smooth_abs(self.coulomb, self.coulomb_speed, w);
-        (u + cu, g + cg, c + cc)
+        let (cf, cc) = coulomb(self.coulomb, self.coulomb_speed, w);
+        let friction = self.viscous * w + cf;
+        (g + friction, c + self.viscous + cc, friction)
     }
 
-    fn bearing(&self, rho: f64) -> (f64, f64, f64) {
-        let (u, g, c) = smooth_abs(self.roller_coulomb, 1e-3, rho);
-        (u + 0.5 * self.roller_viscous * rho * rho, g + self.roller_viscous * rho, c + self.roller_viscous)
+    /// The roller bearing's friction force at spin `rho` (gradient of its potential) and slope.
+    #[inline]
+    fn bearing(&self, rho: f64) -> (f64, f64) {
+        let (g, c) = coulomb(self.roller_coulomb, 1e-3, rho);
+        (g + self.roller_viscous * rho, c + self.roller_viscous)
     }
 }
 
@@ -354,11 +349,153 @@ struct State<const N: usize> {
     rho: SVector<f64, N>,
 }
 
+impl<const N: usize> State<N> {
+    fn add(&self, d: &State<N>, t: f64) -> State<N> {
+        State { v: self.v + d.v * t, omega: self.omega + d.omega * t, w: self.w + d.w * t, rho: self.rho + d.rho * t }
+    }
+}
+
+/// One wheel's part of the step's gradient and Hessian, and the forces at that point.
+#[derive(Clone, Copy, Debug, Default)]
+struct WheelBlock {
+    /// The 2x2 Hessian block of (wheel speed, roller spin).
+    a: Matrix2<f64>,
+    /// The coupling of the body's velocity with it (3x2).
+    coupling: nalgebra::Matrix3x2<f64>,
+    /// The gradient in (wheel speed, roller spin).
+    gw: Vector2<f64>,
+    radius: f64,
+    /// The contact's slip velocity (world frame), m/s.
+    sigma: Vector2<f64>,
+    /// `L sigma / |sigma|_eps`: the negative of the floor's force on the wheel, N.
+    contact: Vector2<f64>,
+    /// The roller bearing's friction force, N.
+    bearing: f64,
+    /// The gearbox friction torque at the wheel, N m.
+    friction: f64,
+    /// Slopes of the floor's force with the slip, `dF/dsigma = -K` (K symmetric: k11, k12,
+    /// k22), N s/m; of the bearing force with the spin; of the friction torque with the speed.
+    k: (f64, f64, f64),
+    bearing_slope: f64,
+    friction_slope: f64,
+    /// The scales on which those slopes change: `|sigma|_eps`, `|rho| + e`, `|w| + e`, and
+    /// the motor current's distance from its limit (A).
+    scales: (f64, f64, f64, f64),
+    /// The current's slope with the wheel speed (A s/rad) in the affine region.
+    current_slope: f64,
+    /// The slip's derivatives: contact point (for the turn rate), `-r d` (wheel), `n` (roller).
+    p: Vector2<f64>,
+    ud: Vector2<f64>,
+    un: Vector2<f64>,
+}
+
+impl WheelBlock {
+    /// The change of the slip for the change `d` of the unknowns (wheel `k`).
+    fn dsigma<const N: usize>(&self, d: &State<N>, k: usize) -> Vector2<f64> {
+        Vector2::new(d.v.x - d.omega * self.p.y, d.v.y + d.omega * self.p.x) + self.ud * d.w[k] + self.un * d.rho[k]
+    }
+}
+
+/// A Newton step is used as it stands, without another evaluation, when the next Newton
+/// step could move no slip, roller spin or rim speed by more than this (m/s). A force law
+/// that bends on the scale `s` (the contact's `|sigma|_eps`, a Coulomb law's regularisation)
+/// changes its slope by the share `|d|/s` over a step `d`; the correction it leaves is about
+/// `d^2 / (2 s)` in the same variable. The step's equations hold exactly for the linearised
+/// forces, so the energy balance stays exact.
+const LINEAR_TOLERANCE: f64 = 1e-5;
+
+/// The step's gradient and Hessian at one point.
+#[derive(Clone, Copy, Debug)]
+struct Assembly<const N: usize> {
+    gb: Vector3<f64>,
+    hb: Matrix3<f64>,
+    wheels: [WheelBlock; N],
+    /// The largest contact distance from the centre, m (to express omega as a speed).
+    reach: f64,
+}
+
+/// Newton's method stops when the point is within this much of the solution, in speed at
+/// the contacts, m/s (estimated per unknown as gradient over curvature).
+const SOLVER_TOLERANCE: f64 = 1e-8;
+
+impl<const N: usize> Assembly<N> {
+    /// True when the Newton step `d` moves no contact by more than [`SOLVER_TOLERANCE`]:
+    /// the point is then that close to the solution (convergence is quadratic).
+    fn negligible(&self, d: &State<N>) -> bool {
+        let body = d.v.amax().max(d.omega.abs() * self.reach);
+        let wheels = self
+            .wheels
+            .iter()
+            .enumerate()
+            .fold(0.0f64, |m, (k, b)| m.max((d.w[k] * b.radius).abs()).max(d.rho[k].abs()));
+        body.max(wheels) <= SOLVER_TOLERANCE
+    }
+
+    /// The Newton step, by the Schur complement onto the body's three unknowns.
+    fn newton_step(&self) -> State<N> {
+        let mut schur = self.hb;
+        let mut rhs = -self.gb;
+        let mut inverses = [Matrix2::zeros(); N];
+        for (b, inv) in self.wheels.iter().zip(inverses.iter_mut()) {
+            *inv = b.a.try_inverse().unwrap_or_else(Matrix2::zeros);
+            let ci = b.coupling * *inv;
+            schur -= ci * b.coupling.transpose();
+            rhs += ci * b.gw;
+        }
+        let db = schur.cholesky().map_or_else(Vector3::zeros, |c| c.solve(&rhs));
+        let mut dx = State { v: Vector2::new(db.x, db.y), omega: db.z, w: SVector::zeros(), rho: SVector::zeros() };
+        for (k, (b, inv)) in self.wheels.iter().zip(inverses.iter()).enumerate() {
+            let d = inv * (-b.gw - b.coupling.transpose() * db);
+            dx.w[k] = d.x;
+            dx.rho[k] = d.y;
+        }
+        dx
+    }
+
+    /// The assembly moved by the Newton step `d` with every force law linearised, when each
+    /// moves by less than [`LINEAR_SHARE`] of its bending scale (else `None`). Its forces
+    /// make the step's equations hold exactly for the linearised laws.
+    fn linearised(&self, d: &State<N>) -> Option<Assembly<N>> {
+        let mut out = *self;
+        let bent = |change: f64, scale: f64| 0.5 * change * change / scale > LINEAR_TOLERANCE;
+        for (k, b) in out.wheels.iter_mut().enumerate() {
+            let (dw, drho) = (d.w[k], d.rho[k]);
+            let (root, spin, speed, margin) = b.scales;
+            let ok_motor = (b.current_slope * dw).abs() < margin;
+            if !ok_motor || bent(drho, spin) || bent(dw * b.radius, speed * b.radius) {
+                return None;
+            }
+            if root.is_finite() {
+                let ds = b.dsigma(d, k);
+                if bent(ds.norm(), root) {
+                    return None;
+                }
+                let (k11, k12, k22) = b.k;
+                b.contact += Vector2::new(k11 * ds.x + k12 * ds.y, k12 * ds.x + k22 * ds.y);
+                b.sigma += ds;
+            }
+            b.bearing += b.bearing_slope * drho;
+            b.friction += b.friction_slope * dw;
+        }
+        Some(out)
+    }
+
+    /// The directional derivative of the objective along `d`.
+    fn directional(&self, d: &State<N>) -> f64 {
+        let mut s = self.gb.x * d.v.x + self.gb.y * d.v.y + self.gb.z * d.omega;
+        for (k, b) in self.wheels.iter().enumerate() {
+            s += b.gw.x * d.w[k] + b.gw.y * d.rho[k];
+        }
+        s
+    }
+}
+
 impl<const N: usize> Plant<N> {
     /// At rest at the origin, heading 0.
     pub fn new(params: Params<N>) -> Self {
         let zero = SVector::<f64, N>::zeros();
         let load_model = LoadTransferModel::new(&params.layout, params.mass, params.com_height, 1.0).ok();
+        let drive_shares = omni_core::traction::drive_shares(&params.layout);
         let battery = params.battery.voltage;
         Self {
             params,
@@ -381,6 +518,9 @@ impl<const N: usize> Plant<N> {
             tipped: None,
             iterations: 0,
             load_model,
+            last_change: None,
+            drive_shares,
+            decay: (f64::NAN, [0.0; N]),
         }
     }
 
@@ -444,8 +584,7 @@ impl<const N: usize> Plant<N> {
             // The linear model (mu = 1, no roller share): N = limits / cos(gamma); faster to
             // take the cos from the layout's drive shares once, but they are 1 for omni
             // wheels, so divide them out exactly.
-            let shares = omni_core::traction::drive_shares(&p.layout);
-            let loads = model.limits(&p.layout, a).component_div(&shares);
+            let loads = model.limits(&p.layout, a).component_div(&self.drive_shares);
             if loads.iter().all(|n| *n > 0.0) {
                 return (loads, false);
             }
@@ -486,14 +625,19 @@ impl<const N: usize> Plant<N> {
             self.first_lift = Some(LiftEvent { time: self.time, wheel: k });
         }
         let eps = p.floor.slip_speed;
-        let (sh, ch) = self.heading.sin_cos();
+        // The wheels' directions in the world at the step's middle (heading advanced by half
+        // a step at the current turn rate): second order in h.
+        let (sh, ch) = (self.heading + 0.5 * h * self.omega).sin_cos();
         let rot = |v: &Vector2<f64>| Vector2::new(ch * v.x - sh * v.y, sh * v.x + ch * v.y);
         let bus = p.battery.voltage - p.battery.resistance * self.bus_current;
 
         // Per wheel: geometry in the world, the floor, and the motor's current as a function
         // of the new wheel speed (exact exponential with the back-EMF of that speed).
+        if self.decay.0.to_bits() != h.to_bits() {
+            self.decay = (h, core::array::from_fn(|k| (-h * p.drives[k].resistance / p.drives[k].inductance).exp()));
+        }
+        let decay = self.decay.1;
         let mut ws = [WheelStep::default(); N];
-        let mut decay = [0.0; N];
         let mut volts = [0.0; N];
         for k in 0..N {
             let (c, d) = (&p.contacts[k], &p.drives[k]);
@@ -502,10 +646,8 @@ impl<const N: usize> Plant<N> {
             let mu = Self::mu_at(&p.floor, world);
             let g = d.gear_ratio;
             let tau_e = d.inductance / d.resistance;
-            let e = (-h / tau_e).exp();
             // phi = tau (1 - e^{-h/tau}) / h: the mean of the exponential's transient.
-            let phi = tau_e * (1.0 - e) / h;
-            decay[k] = e;
+            let phi = tau_e * (1.0 - decay[k]) / h;
             let mut step = WheelStep {
                 viscous: g * g * d.viscous_friction,
                 coulomb: g * d.coulomb_friction,
@@ -535,8 +677,10 @@ impl<const N: usize> Plant<N> {
                     let eta = if motoring { d.efficiency } else { 1.0 / d.efficiency };
                     step.powered = true;
                     step.torque_per_amp = g * d.torque_constant * eta;
-                    step.alpha = (1.0 - phi) * v / d.resistance + phi * i0;
-                    step.beta = (1.0 - phi) * d.back_emf_constant * g / d.resistance;
+                    // The back-EMF of the step's mean wheel speed (w0 + w)/2: second order.
+                    let ke_g = d.back_emf_constant * g;
+                    step.alpha = (1.0 - phi) * (v - 0.5 * ke_g * self.wheel_speed[k]) / d.resistance + phi * i0;
+                    step.beta = (1.0 - phi) * 0.5 * ke_g / d.resistance;
                     step.limit = d.current_limit;
                 }
             }
@@ -545,8 +689,15 @@ impl<const N: usize> Plant<N> {
 
         // The implicit step: minimise Phi by Newton's method.
         let x0 = State { v: self.velocity, omega: self.omega, w: self.wheel_speed, rho: self.roller_speed };
-        let (x, iterations) = self.solve(&ws, &x0, eps, h);
+        // Newton starts from the last step's change continued (velocities change smoothly
+        // between steps of one size), which usually leaves one iteration to do.
+        let guess = match self.last_change {
+            Some((dx, dh)) if (dh - h).abs() <= 1e-12 * h => x0.add(&dx, 1.0),
+            _ => x0,
+        };
+        let (x, at, iterations) = self.solve(&ws, &x0, guess, eps, h);
         self.iterations = iterations;
+        self.last_change = Some((x.add(&x0, -1.0), h));
 
         // Forces, slips and the energy balance of the step.
         let mut contacts = Contacts {
@@ -559,14 +710,8 @@ impl<const N: usize> Plant<N> {
         let en = &mut self.energy;
         let mut bus_power = 0.0;
         for k in 0..N {
-            let (s, d) = (&ws[k], &p.drives[k]);
-            let r = d.wheel_radius;
-            let sigma = slip(&x, s, k, r);
-            let (_, grad, _) = if s.traction > 0.0 {
-                contact_terms(s.traction, eps, &sigma)
-            } else {
-                (0.0, Vector2::zeros(), Matrix2::zeros())
-            };
+            let (s, d, b) = (&ws[k], &p.drives[k], &at.wheels[k]);
+            let (sigma, grad) = (b.sigma, b.contact);
             let f_world = -grad; // the floor's force on the wheel
             contacts.forces[k] = f_world.dot(&s.d);
             contacts.roller_forces[k] = f_world.dot(&s.n);
@@ -574,17 +719,18 @@ impl<const N: usize> Plant<N> {
             let c = &p.contacts[k];
             contacts.limits[k] = s.traction * c.free.dot(&Vector2::new(c.drive.y, -c.drive.x));
             contacts.slip[k] = sigma.norm();
-            en.contact += h * grad.dot(&sigma);
-            let rho = x.rho[k];
-            let (_, bearing, _) = s.bearing(rho);
-            en.rollers += h * bearing * rho;
-            let w = x.w[k];
-            en.motor_friction += h * (s.viscous * w * w + smooth_abs(s.coulomb, s.coulomb_speed, w).1 * w);
+            // The tally at the step's mean velocity, where implicit Euler's equations give the
+            // change of kinetic energy exactly (see `Energy`).
+            let sigma_mid = (sigma + slip(&x0, s, k, d.wheel_radius)) * 0.5;
+            en.contact += h * grad.dot(&sigma_mid);
+            en.rollers += h * b.bearing * 0.5 * (x.rho[k] + x0.rho[k]);
+            let (w, w_mid) = (x.w[k], 0.5 * (x.w[k] + x0.w[k]));
+            en.motor_friction += h * b.friction * w_mid;
             if s.powered {
                 let i_mean = s.current(w);
                 let raw = s.alpha - s.beta * w;
                 let g = d.gear_ratio;
-                let emf = d.back_emf_constant * g * w;
+                let emf = d.back_emf_constant * g * w_mid;
                 let v = volts[k];
                 let i0 = self.current[k];
                 let (i_end, copper) = if raw.abs() <= s.limit {
@@ -608,9 +754,9 @@ impl<const N: usize> Plant<N> {
                 en.copper += copper;
                 en.inductive += inductive;
                 en.conversion += conversion;
-                let rotor_work = g * d.torque_constant * i_mean * w * h;
+                let rotor_work = g * d.torque_constant * i_mean * w_mid * h;
                 en.constant_mismatch += rotor_work - conversion;
-                let shaft = s.torque_per_amp * i_mean * w * h;
+                let shaft = s.torque_per_amp * i_mean * w_mid * h;
                 en.shaft_work += shaft;
                 en.gearbox += rotor_work - shaft;
                 self.mean_current[k] = i_mean;
@@ -623,7 +769,7 @@ impl<const N: usize> Plant<N> {
                 self.current[k] = 0.0;
                 self.mean_current[k] = 0.0;
                 if let Input::Torques(t) = input {
-                    en.shaft_work += h * t[k] * w;
+                    en.shaft_work += h * t[k] * w_mid;
                 }
             }
         }
@@ -635,23 +781,17 @@ impl<const N: usize> Plant<N> {
         self.bus_voltage = bus;
         self.bus_current = i_bus;
 
-        // Numerical dissipation of implicit Euler: 1/2 |x - x0|^2_M.
-        let mut num = 0.5 * p.mass * (x.v - x0.v).norm_squared() + 0.5 * p.inertia * (x.omega - x0.omega).powi(2);
-        for k in 0..N {
-            num += 0.5 * p.drives[k].inertia * (x.w[k] - x0.w[k]).powi(2);
-        }
-        en.integrator += num;
-
-        // Positions (implicit Euler with the new velocities) and the encoders' angles.
+        // Positions and the encoders' angles by the trapezoidal rule (second order: the
+        // encoders see the mean speed of the step, as a real encoder sees that of its period).
         let a_world = (x.v - self.velocity) / h;
         let omega_dot = (x.omega - self.omega) / h;
+        self.position += (self.velocity + x.v) * (0.5 * h);
+        self.heading += (self.omega + x.omega) * (0.5 * h);
+        self.wheel_angle += (self.wheel_speed + x.w) * (0.5 * h);
         self.velocity = x.v;
         self.omega = x.omega;
         self.wheel_speed = x.w;
         self.roller_speed = x.rho;
-        self.position += self.velocity * h;
-        self.heading += self.omega * h;
-        self.wheel_angle += self.wheel_speed * h;
         // The centre of mass's inertial acceleration in the body frame (load transfer).
         self.acceleration =
             Acceleration::new(ch * a_world.x + sh * a_world.y, -sh * a_world.x + ch * a_world.y, omega_dot);
@@ -659,108 +799,154 @@ impl<const N: usize> Plant<N> {
         self.contacts = contacts;
     }
 
-    /// Newton's method with backtracking on the step's convex objective.
-    #[allow(clippy::needless_range_loop)] // parallel per-wheel arrays
-    fn solve(&self, ws: &[WheelStep; N], x0: &State<N>, eps: f64, h: f64) -> (State<N>, usize) {
-        let p = &self.params;
-        let objective = |x: &State<N>| -> f64 {
-            let mut phi = 0.5 * p.mass * (x.v - x0.v).norm_squared() + 0.5 * p.inertia * (x.omega - x0.omega).powi(2);
-            for k in 0..N {
-                let s = &ws[k];
-                let r = p.drives[k].wheel_radius;
-                phi += 0.5 * p.drives[k].inertia * (x.w[k] - x0.w[k]).powi(2);
-                let mut pot = s.potential(x.w[k]).0 + s.bearing(x.rho[k]).0;
-                if s.traction > 0.0 {
-                    pot += contact_terms(s.traction, eps, &slip(x, s, k, r)).0;
-                }
-                phi += h * pot;
+    /// Newton's method on the step's convex objective, with a line search on its directional
+    /// derivative (the gradient at the trial point is needed for the next iteration anyway,
+    /// so an accepted full step costs nothing extra). Returns the solution and the number of
+    /// gradient evaluations.
+    fn solve(
+        &self,
+        ws: &[WheelStep; N],
+        x0: &State<N>,
+        guess: State<N>,
+        eps: f64,
+        h: f64,
+    ) -> (State<N>, Assembly<N>, usize) {
+        let mut x = guess;
+        let mut at = self.assemble(ws, x0, &x, eps, h);
+        let mut evaluations = 1;
+        for _ in 0..MAX_NEWTON {
+            let dx = at.newton_step();
+            if at.negligible(&dx) {
+                break;
             }
-            phi
-        };
-        let mut x = *x0;
-        let mut value = objective(&x);
-        for iteration in 1..=MAX_NEWTON {
-            // Gradient and Hessian, reduced to the body's 3x3 by the wheels' 2x2 blocks.
-            let mut gb =
-                Vector3::new(p.mass * (x.v.x - x0.v.x), p.mass * (x.v.y - x0.v.y), p.inertia * (x.omega - x0.omega));
-            let mut hb = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
-            let mut blocks = [(Matrix2::zeros(), nalgebra::Matrix3x2::zeros(), Vector2::zeros()); N];
-            for k in 0..N {
-                let s = &ws[k];
-                let r = p.drives[k].wheel_radius;
-                let (_, ug, uc) = s.potential(x.w[k]);
-                let (_, bg, bc) = s.bearing(x.rho[k]);
-                let mut a = Matrix2::new(p.drives[k].inertia + h * uc, 0.0, 0.0, h * bc);
-                let mut gw = Vector2::new(p.drives[k].inertia * (x.w[k] - x0.w[k]) + h * ug, h * bg);
-                let mut cpl = nalgebra::Matrix3x2::zeros();
-                if s.traction > 0.0 {
-                    let (_, cg, ck) = contact_terms(s.traction, eps, &slip(&x, s, k, r));
-                    // d sigma / d(vx, vy, omega) = [I | (-p_y, p_x)], d/dw = -r d, d/drho = n.
-                    let jb = nalgebra::Matrix2x3::new(1.0, 0.0, -s.p.y, 0.0, 1.0, s.p.x);
-                    let jw = nalgebra::Matrix2::from_columns(&[-s.d * r, s.n]);
-                    gb += jb.transpose() * cg * h;
-                    gw += jw.transpose() * cg * h;
-                    hb += jb.transpose() * ck * jb * h;
-                    a += jw.transpose() * ck * jw * h;
-                    cpl = jb.transpose() * ck * jw * h;
-                }
-                if a.m22 <= 0.0 {
-                    a.m22 = 1.0; // a free roller off the floor: its spin is undetermined, keep it
-                    gw.y = 0.0;
-                }
-                blocks[k] = (a, cpl, gw);
+            if let Some(linear) = at.linearised(&dx) {
+                return (x.add(&dx, 1.0), linear, evaluations);
             }
-            let mut schur = hb;
-            let mut rhs = -gb;
-            let mut inverses = [Matrix2::zeros(); N];
-            for k in 0..N {
-                let (a, cpl, gw) = &blocks[k];
-                let inv = a.try_inverse().unwrap_or_else(Matrix2::zeros);
-                inverses[k] = inv;
-                schur -= cpl * inv * cpl.transpose();
-                rhs += cpl * (inv * gw);
+            let slope0 = at.directional(&dx);
+            if slope0.is_nan() || slope0 >= 0.0 {
+                break; // no descent left (rounding)
             }
-            let Some(db) = schur.cholesky().map(|c| c.solve(&rhs)) else { break };
-            let mut dx: State<N> =
-                State { v: Vector2::new(db.x, db.y), omega: db.z, w: SVector::zeros(), rho: SVector::zeros() };
-            let mut decrement = -(gb.dot(&db));
-            for k in 0..N {
-                let (_, cpl, gw) = &blocks[k];
-                let d = inverses[k] * (-gw - cpl.transpose() * db);
-                dx.w[k] = d.x;
-                dx.rho[k] = d.y;
-                decrement -= gw.dot(&d);
-            }
-            // Converged when the Newton step no longer moves anything measurably (1e-10 m/s
-            // at the contacts): convergence is quadratic, so the error is then far below it.
-            let small = 1e-10;
-            let reach = p.contacts.iter().fold(0.0f64, |m, c| m.max(c.position.norm()));
-            let moved =
-                dx.v.amax()
-                    .max(dx.omega.abs() * reach)
-                    .max(dx.rho.amax())
-                    .max((0..N).fold(0.0f64, |m, k| m.max((dx.w[k] * p.drives[k].wheel_radius).abs())));
-            if moved <= small || !decrement.is_finite() || decrement <= 0.0 {
-                return (x, iteration);
-            }
+            // phi(t) = Phi(x + t dx) is convex: accept t = 1 while phi'(1) <= 0, else find the
+            // root of phi' in (0, 1) by regula falsi.
+            let (mut lo, mut slope_lo, mut hi) = (0.0f64, slope0, 1.0f64);
             let mut t = 1.0;
+            let mut trial;
+            let mut trial_at;
             loop {
-                let trial = State {
-                    v: x.v + dx.v * t,
-                    omega: x.omega + dx.omega * t,
-                    w: x.w + dx.w * t,
-                    rho: x.rho + dx.rho * t,
-                };
-                let v = objective(&trial);
-                if v <= value - 0.25 * t * decrement || t < 1e-10 {
-                    x = trial;
-                    value = v;
+                trial = x.add(&dx, t);
+                trial_at = self.assemble(ws, x0, &trial, eps, h);
+                evaluations += 1;
+                let slope = trial_at.directional(&dx);
+                if slope <= 0.5 * slope0.abs() || hi - lo < 1e-6 {
                     break;
                 }
-                t *= 0.5;
+                // phi'(t) > 0: the minimum lies in (lo, t).
+                hi = t;
+                let next = lo + (hi - lo) * slope_lo.abs() / (slope_lo.abs() + slope);
+                t = next.clamp(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo));
+                if slope < 0.0 {
+                    lo = t;
+                    slope_lo = slope;
+                }
             }
+            x = trial;
+            at = trial_at;
         }
-        (x, MAX_NEWTON)
+        (x, at, evaluations)
+    }
+
+    /// Gradient and Hessian of the step's objective at `x`, the Hessian kept as the body's
+    /// 3x3 block, each wheel's 2x2 block (wheel speed, roller spin) and their coupling.
+    fn assemble(&self, ws: &[WheelStep; N], x0: &State<N>, x: &State<N>, eps: f64, h: f64) -> Assembly<N> {
+        let p = &self.params;
+        let mut out = Assembly {
+            gb: Vector3::new(p.mass * (x.v.x - x0.v.x), p.mass * (x.v.y - x0.v.y), p.inertia * (x.omega - x0.omega)),
+            hb: Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia)),
+            wheels: [WheelBlock::default(); N],
+            reach: 0.0,
+        };
+        for (k, (s, block)) in ws.iter().zip(out.wheels.iter_mut()).enumerate() {
+            let r = p.drives[k].wheel_radius;
+            let j = p.drives[k].inertia;
+            let (w, rho) = (x.w[k], x.rho[k]);
+            let (ug, uc, friction) = s.potential(w);
+            let (bg, bc) = s.bearing(rho);
+            let (_, cfc) = coulomb(s.coulomb, s.coulomb_speed, w);
+            let friction_slope = s.viscous + cfc;
+            let raw = s.alpha - s.beta * w;
+            let clamp_margin = if s.powered { s.limit - raw.abs() } else { f64::INFINITY };
+            let mut a = Matrix2::new(j + h * uc, 0.0, 0.0, h * bc);
+            let mut gw = Vector2::new(j * (w - x0.w[k]) + h * ug, h * bg);
+            let mut coupling = nalgebra::Matrix3x2::zeros();
+            let sigma = slip(x, s, k, r);
+            let mut contact = Vector2::zeros();
+            let mut kstore = (0.0, 0.0, 0.0);
+            let mut root = f64::INFINITY;
+            out.reach = out.reach.max(s.p.norm());
+            if s.traction > 0.0 {
+                // sigma = v + omega (-p_y, p_x) - r w d + rho n.
+                let n2 = sigma.norm_squared();
+                root = (n2 + eps * eps).sqrt();
+                let scale = s.traction / root;
+                contact = sigma * scale;
+                let g = contact * h; // h L sigma / root
+                // h K = h L/root^3 (root^2 I - sigma sigma^T)
+                let kk = h * scale / (root * root);
+                let (k11, k12, k22) = (
+                    kk * (root * root - sigma.x * sigma.x),
+                    -kk * sigma.x * sigma.y,
+                    kk * (root * root - sigma.y * sigma.y),
+                );
+                kstore = (k11 / h, k12 / h, k22 / h);
+                let (px, py) = (s.p.x, s.p.y);
+                out.gb += Vector3::new(g.x, g.y, -py * g.x + px * g.y);
+                let ud = -s.d * r;
+                let un = s.n;
+                gw += Vector2::new(ud.dot(&g), un.dot(&g));
+                // Body block: J_b^T K J_b with J_b = [[1, 0, -p_y], [0, 1, p_x]].
+                let (c13, c23) = (-k11 * py + k12 * px, -k12 * py + k22 * px);
+                out.hb += Matrix3::new(
+                    k11,
+                    k12,
+                    c13, //
+                    k12,
+                    k22,
+                    c23, //
+                    c13,
+                    c23,
+                    -py * c13 + px * c23,
+                );
+                let ku = |u: &Vector2<f64>| Vector2::new(k11 * u.x + k12 * u.y, k12 * u.x + k22 * u.y);
+                let (kd, kn) = (ku(&ud), ku(&un));
+                a += Matrix2::new(ud.dot(&kd), ud.dot(&kn), un.dot(&kd), un.dot(&kn));
+                coupling =
+                    nalgebra::Matrix3x2::new(kd.x, kn.x, kd.y, kn.y, -py * kd.x + px * kd.y, -py * kn.x + px * kn.y);
+            }
+            if a.m22 <= 0.0 {
+                // A roller off the floor without bearing friction: its spin is undetermined; keep it.
+                a.m22 = 1.0;
+                gw.y = 0.0;
+            }
+            *block = WheelBlock {
+                a,
+                coupling,
+                gw,
+                radius: r,
+                sigma,
+                contact,
+                bearing: bg,
+                friction,
+                k: kstore,
+                bearing_slope: bc,
+                friction_slope,
+                scales: (root, rho.abs() + 1e-3, w.abs() + s.coulomb_speed, clamp_margin),
+                current_slope: s.beta,
+                p: s.p,
+                ud: -s.d * r,
+                un: s.n,
+            };
+        }
+        out
     }
 
     /// Encoder counts (integer ticks) of every wheel.

@@ -504,7 +504,7 @@ impl Default for SimSpec {
 
 /// The default integration step, s: chosen by the validation tests' accuracy (see
 /// `crates/omni-sim/tests/validation.rs`), not by stability, which holds at any step.
-pub const DEFAULT_STEP: f64 = 5e-4;
+pub const DEFAULT_STEP: f64 = 1e-3;
 
 impl Scenario {
     /// Parses TOML; errors name the line and column.

@@ -72,10 +72,8 @@ pub struct Summary {
     /// no motor failed or it was never found.
     pub motor_failure_detected_after_ms: Option<f64>,
     /// The mechanical energy balance's error at the end, J: kinetic energy gained minus
-    /// (shaft work - friction - sliding - roller bearings - the integrator's dissipation).
+    /// (shaft work - gearbox friction - sliding - roller bearings).
     pub energy_balance_error_j: f64,
-    /// The integrator's own dissipation (implicit Euler), J.
-    pub integrator_dissipation_j: f64,
     /// Newton iterations per plant step, the largest.
     pub solver_iterations_max: usize,
     /// Simulated seconds per wall-clock second (set by the caller that timed the run).
@@ -163,7 +161,7 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         failed_at.and_then(|(r, k)| healthy[k].iter().skip(r).position(|v| *v < 0.5).map(|d| (t[r + d] - t[r]) * 1e3));
     let e = &plant.energy;
     let kinetic_0 = 0.0; // every run starts at rest
-    let mechanical = e.shaft_work - e.motor_friction - e.contact - e.rollers - e.integrator;
+    let mechanical = e.shaft_work - e.motor_friction - e.contact - e.rollers;
     let energy_balance_error_j = (plant.kinetic_energy() - kinetic_0 - mechanical).abs();
     let iterations = col("solver_iterations").iter().fold(0.0f64, |m, v| m.max(*v)) as usize;
     Summary {
@@ -191,7 +189,6 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         wheel_lift_wheel: plant.first_lift.map(|e| e.wheel),
         motor_failure_detected_after_ms,
         energy_balance_error_j,
-        integrator_dissipation_j: e.integrator,
         solver_iterations_max: iterations,
         sim_seconds_per_wall_second: None,
     }
@@ -244,13 +241,7 @@ impl Summary {
                 "motor failure found".into(),
                 self.motor_failure_detected_after_ms.map_or("-".into(), |ms| format!("after {ms:.0} ms")),
             ),
-            (
-                "energy balance".into(),
-                format!(
-                    "error {:.1e} J (integrator dissipation {:.3} J)",
-                    self.energy_balance_error_j, self.integrator_dissipation_j
-                ),
-            ),
+            ("energy balance".into(), format!("error {:.1e} J", self.energy_balance_error_j)),
         ];
         if let Some(speed) = self.sim_seconds_per_wall_second {
             rows.push(("speed".into(), format!("{speed:.0} simulated seconds per wall-clock second")));

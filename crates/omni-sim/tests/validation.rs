@@ -311,3 +311,34 @@ fn sensor_delay() {
     assert_eq!(best, 4, "{errors:?}");
     assert!(errors[4] < 0.5 * errors[0], "{errors:?}");
 }
+
+/// The implicit contact is stable at any friction stiffness: a steady 1 m/s cruise needs
+/// only the small forces that overcome rolling friction, at `slip_speed` down to 1e-4 m/s
+/// and at the default step as at a step of the controller's period (the explicit contact of
+/// 0.1 chattered at 4 N there).
+#[test]
+fn stiff_friction_is_stable() {
+    for (slip_speed, step) in [(1e-4, omni_sim::scenario::DEFAULT_STEP), (1e-4, 1e-3), (1e-2, 1e-3), (1e-3, 1e-3)] {
+        let mut s = short(Scenario::default(), 2.0);
+        s.floor.slip_speed = slip_speed;
+        s.sim.step = step;
+        s.command.segments =
+            vec![SegmentSpec { duration: 2.0, vx: 1.0, vy: 0.0, omega: 0.0, frame: omni_core::Frame::Body }];
+        let r = run(&s, &mut |_| {}).unwrap();
+        let t = r.log.column("t").unwrap();
+        let cruise: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= 1.0).collect();
+        let mut sum = 0.0;
+        for k in 0..4 {
+            let f = r.log.column(&format!("force_contact_{k}")).unwrap();
+            sum += cruise.iter().map(|&i| f[i].abs()).sum::<f64>();
+        }
+        let mean = sum / (4 * cruise.len()) as f64;
+        let vx = r.log.column("vx").unwrap();
+        eprintln!(
+            "slip_speed {slip_speed:e}, step {step:e}: mean |contact force| {mean:.3} N, vx {:.4}",
+            vx[t.len() - 1]
+        );
+        assert!(mean < 0.2, "slip_speed {slip_speed}, step {step}: mean |force| {mean} N");
+        assert!((vx[t.len() - 1] - 1.0).abs() < 0.01);
+    }
+}
