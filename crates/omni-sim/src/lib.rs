@@ -15,7 +15,9 @@
 pub mod experiments;
 pub mod figures;
 pub mod log;
+pub mod mcap_export;
 pub mod plant;
+pub mod report;
 pub mod scenario;
 pub mod sim;
 pub mod summary;

@@ -1,5 +1,6 @@
-//! `omni-sim run [SCENARIO] [--out DIR]`: runs a scenario (or the built-in demo), prints the
-//! summary table, and writes `log.csv`, `summary.json` and figures to DIR.
+//! `omni-sim run [SCENARIO] [--out DIR] [--mcap]`: runs a scenario (or the built-in demo),
+//! prints the summary table, and writes `log.csv`, `summary.json`, figures and the replay
+//! `report.html` to DIR (with `--mcap`, also `run.mcap` for Foxglove).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,9 +23,12 @@ enum Cmd {
     Run {
         /// Scenario file.
         scenario: Option<PathBuf>,
-        /// Output directory for log.csv, summary.json and the figures.
+        /// Output directory for log.csv, summary.json, the figures and report.html.
         #[arg(long, default_value = "omni-sim-out")]
         out: PathBuf,
+        /// Also write the run as run.mcap (Foxglove's JSON schemas) to the output directory.
+        #[arg(long)]
+        mcap: bool,
     },
     /// Print the built-in demo scenario as TOML (a template for your own).
     Demo,
@@ -39,7 +43,7 @@ fn main() -> ExitCode {
             }
             Err(e) => fail(&e.to_string()),
         },
-        Cmd::Run { scenario, out } => {
+        Cmd::Run { scenario, out, mcap } => {
             let s = match &scenario {
                 Some(p) => match Scenario::load(p) {
                     Ok(s) => s,
@@ -65,7 +69,14 @@ fn main() -> ExitCode {
             if let Err(e) = write_outputs(&result, &out) {
                 return fail(&e);
             }
+            if let Err(e) = omni_sim::report::write_run_html(&out.join("report.html"), &s, &result) {
+                return fail(&e);
+            }
+            if mcap && let Err(e) = omni_sim::mcap_export::write_run_mcap(&out.join("run.mcap"), &s, &result) {
+                return fail(&e);
+            }
             println!("wrote {}/log.csv, summary.json, path.svg, wheels.svg, slip.svg, forces.svg", out.display());
+            println!("replay: {}{}", out.join("report.html").display(), if mcap { ", Foxglove: run.mcap" } else { "" });
             ExitCode::SUCCESS
         }
     }
