@@ -13,6 +13,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 use rayon::prelude::*;
 
+mod replay;
+
 /// Batches at least this long are processed with the interpreter released.
 const DETACH_ROWS: usize = 4096;
 
@@ -531,5 +533,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add_function(wrap_pyfunction!(fig10, m)?)?;
     m.add_function(wrap_pyfunction!(_general_pinv, m)?)?;
+    replay::register(m)?;
     Ok(())
 }

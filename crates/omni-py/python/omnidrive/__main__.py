@@ -1,4 +1,5 @@
-"""``python -m omnidrive figures --out DIR`` and ``python -m omnidrive simulate [SCENARIO] --out DIR``."""
+"""``python -m omnidrive figures --out DIR`` and ``python -m omnidrive simulate [SCENARIO] --out DIR``
+(plots, ``summary.json`` and the replay page ``report.html``)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     f = sub.add_parser("figures", help="write the paper's Fig. 4, 9 and 10 as PNG")
     f.add_argument("--out", default="omnidrive-figures")
-    s = sub.add_parser("simulate", help="run a scenario (default: the demo), write its plots and summary")
+    s = sub.add_parser("simulate", help="run a scenario (default: the demo), write its plots, summary and report.html")
     s.add_argument("scenario", nargs="?")
     s.add_argument("--out", default="omnidrive-out")
     args = parser.parse_args(argv)
@@ -34,6 +35,9 @@ def main(argv: list[str] | None = None) -> int:
                 json.dump(result.summary, fh, indent=2)
             for path in plot.run(result, args.out):
                 print(path)
+            report = os.path.join(args.out, "report.html")
+            result.to_html(report)
+            print(report)
     except OmniError as e:
         print(f"omnidrive: {e}", file=sys.stderr)
         return 1

@@ -71,6 +71,34 @@ class SimResult:
         cols = [self.log[f"{prefix}_{k}"] for k in range(self.summary["wheels"])]
         return np.stack(cols, axis=1)
 
+    def _export_args(self) -> tuple[list[str], list[FloatArray], str, str]:
+        names = list(self.log)
+        columns = [np.ascontiguousarray(self.log[n], dtype=np.float64).reshape(-1) for n in names]
+        return names, columns, json.dumps(_json_finite(self.summary)), json.dumps(self.scenario)
+
+    def to_html(self, path: str | os.PathLike[str]) -> None:
+        """Writes the run's replay page (``report.html``): one self-contained file that opens
+        offline in a browser, with the robot moving, its paths, forces, slip events and
+        faults, linked time series, the summary and the scenario."""
+        _core.write_report(os.fspath(path), *self._export_args())
+
+    def to_mcap(self, path: str | os.PathLike[str]) -> None:
+        """Writes the run as an MCAP file for Foxglove (the robot on ``/tf`` and
+        ``/scene/robot``, poses, one JSON topic per signal group; times are the simulated
+        time in nanoseconds)."""
+        _core.write_mcap(os.fspath(path), *self._export_args())
+
+
+def _json_finite(value: Any) -> Any:
+    """``value`` with NaN and infinities as None (JSON has no NaN)."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_finite(v) for v in value]
+    return value
+
 
 def _run_jsons(scenarios: Sequence[str]) -> list[SimResult]:
     raw = _core.simulate_many(list(scenarios))

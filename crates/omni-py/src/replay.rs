@@ -1,0 +1,75 @@
+//! `omnidrive._core.write_report` and `write_mcap`: omni-sim's replay page and MCAP export
+//! of a run held in Python (`SimResult`), whose log arrives as named numpy columns.
+
+use numpy::PyReadonlyArray1;
+use omni_sim::Scenario;
+use omni_sim::report::{Geometry, NamedColumns, RunData};
+use pyo3::prelude::*;
+
+use crate::error;
+
+/// The log's columns, the scenario and the robot's geometry, checked.
+fn inputs(
+    py: Python<'_>,
+    names: Vec<String>,
+    columns: Vec<PyReadonlyArray1<'_, f64>>,
+    scenario: &str,
+) -> PyResult<(NamedColumns, Scenario, Geometry)> {
+    if names.len() != columns.len() {
+        return Err(error(py, "ShapeError", format!("{} column names for {} columns", names.len(), columns.len())));
+    }
+    let mut cols = NamedColumns::new();
+    for (name, c) in names.iter().zip(columns) {
+        cols.push(name, c.as_array().to_vec()).map_err(|e| error(py, "ShapeError", format!("log: {e}")))?;
+    }
+    let s: Scenario =
+        serde_json::from_str(scenario).map_err(|e| error(py, "ScenarioError", format!("scenario: {e}")))?;
+    let g = Geometry::from_scenario(&s).map_err(|e| error(py, "ScenarioError", e))?;
+    Ok((cols, s, g))
+}
+
+/// Writes the replay page of a run: the log as column names and float64 columns, the
+/// summary and the scenario as JSON.
+#[pyfunction]
+fn write_report(
+    py: Python<'_>,
+    path: &str,
+    names: Vec<String>,
+    columns: Vec<PyReadonlyArray1<'_, f64>>,
+    summary: &str,
+    scenario: &str,
+) -> PyResult<()> {
+    let (cols, s, g) = inputs(py, names, columns, scenario)?;
+    let page = py
+        .detach(|| omni_sim::report::html(&RunData { columns: &cols, summary, scenario: &s, geometry: &g }))
+        .map_err(|e| error(py, "OmniError", e))?;
+    std::fs::write(path, page).map_err(PyErr::from)
+}
+
+/// Writes a run as an MCAP file (arguments as `write_report`).
+#[pyfunction]
+fn write_mcap(
+    py: Python<'_>,
+    path: &str,
+    names: Vec<String>,
+    columns: Vec<PyReadonlyArray1<'_, f64>>,
+    summary: &str,
+    scenario: &str,
+) -> PyResult<()> {
+    let (cols, s, g) = inputs(py, names, columns, scenario)?;
+    let file = std::fs::File::create(path).map_err(PyErr::from)?;
+    let out = py
+        .detach(|| {
+            let run = RunData { columns: &cols, summary, scenario: &s, geometry: &g };
+            omni_sim::mcap_export::write_mcap_to(std::io::BufWriter::new(file), &run)
+        })
+        .map_err(|e| error(py, "OmniError", e))?;
+    out.into_inner().map(drop).map_err(|e| PyErr::from(e.into_error()))
+}
+
+/// Adds the functions to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(write_report, m)?)?;
+    m.add_function(wrap_pyfunction!(write_mcap, m)?)?;
+    Ok(())
+}
