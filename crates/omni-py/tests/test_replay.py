@@ -174,6 +174,16 @@ def test_play_advances_the_replay(browser: Browser) -> None:
     time.sleep(0.3)
     browser.js("omniReplay.pause(); omniReplay.setSpeed(1)")
     assert browser.js("omniReplay.time()") > played + 0.4
+    # Space toggles once, whether the Play button has the focus or not.
+    for focus in ("#play", "#view"):
+        if focus == "#play":
+            browser.page.focus(focus)
+        else:
+            browser.page.locator(focus).click()  # a canvas takes no focus: the page has it
+        before = browser.js("omniReplay.playing()")
+        browser.page.keyboard.press(" ")
+        assert browser.js("omniReplay.playing()") != before, focus
+        browser.js("omniReplay.pause()")
     assert t1 > t0
 
 

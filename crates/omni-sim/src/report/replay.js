@@ -750,8 +750,8 @@
     key((s) => swatch(s, "#888", "dashed", "commanded path"));
     if (F.est_x) key((s) => swatch(s, "#9467bd", "dotted", "estimated path and pose"));
     if (Array.isArray(D.vision)) key((s) => swatch(s, "#17becf", "dotted", "vision fixes"));
-    key((s) => swatch(s, "#1f77b4", "solid", "velocity (dashed grey: commanded), " + fmt(1 / SPEED_SCALE, 3) + " m/s per m"));
-    key((s) => { s.appendChild(document.createTextNode("wheel force arrow (" + fmt(1 / FORCE_SCALE, 3) + " N per m), share of the traction limit: 0")); s.appendChild(el("span", { class: "ramp" })); s.appendChild(document.createTextNode("1, dark red above")); });
+    key((s) => swatch(s, "#1f77b4", "solid", "velocity, an arrow of 10 cm is " + fmt(0.1 / SPEED_SCALE, 3) + " m/s (dashed grey: commanded)"));
+    key((s) => { s.appendChild(document.createTextNode("wheel force, an arrow of 10 cm is " + fmt(0.1 / FORCE_SCALE, 3) + " N, coloured by its share of the traction limit: 0")); s.appendChild(el("span", { class: "ramp" })); s.appendChild(document.createTextNode("1, dark red above")); });
     key((s) => s.appendChild(document.createTextNode("wheel outline orange: slipping; grey with a red cross: motor failed; dashed: lifted; \"!\": named by the slip monitor; stripes: the rollers' free direction")));
     key((s) => s.appendChild(document.createTextNode("markers: ▲ slip, ○ detected, ◆ controller fault, ✕ scheduled fault (faded until they happen)")));
     const filter = $("wheel-filter");
@@ -805,7 +805,10 @@
     timeline.addEventListener("pointermove", (ev) => { if (tdrag) tseek(ev); });
     timeline.addEventListener("pointerup", () => { tdrag = false; });
     document.addEventListener("keydown", (ev) => {
-      if (ev.target && (ev.target.tagName === "SELECT" || ev.target.tagName === "TEXTAREA")) return;
+      const tag = ev.target && ev.target.tagName;
+      if (tag === "SELECT" || tag === "TEXTAREA") return;
+      // Space on a button or a checkbox is theirs (a click), not play/pause.
+      if (ev.key === " " && (tag === "BUTTON" || (tag === "INPUT" && ev.target.type !== "range"))) return;
       const step = ev.shiftKey ? 1 : NF > 1 ? (T1 - T0) / (NF - 1) : 0.01;
       if (ev.key === " ") { ev.preventDefault(); state.playing ? pause() : play(); }
       else if (ev.key === "ArrowRight") { ev.preventDefault(); seek(state.t + step); }
