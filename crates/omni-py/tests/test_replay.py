@@ -39,8 +39,10 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 VIEWPORT = {"width": 1400, "height": 1000}
-# The replay interpolates frames kept at 100 Hz of a 1 kHz log: at the demo's top speed
-# (about 1.3 m/s, 3 rad/s) the nearest log row is at most 0.5 ms away (0.7 mm, 1.5 mrad).
+# The replay interpolates frames kept at 100 Hz of a 1 kHz log. At the demo's top speeds
+# (1.06 m/s, 3.2 rad/s) the nearest log row is at most 0.5 ms away (0.5 mm, 1.6 mrad), and
+# a straight line between frames 10 ms apart misses the heading by at most
+# alpha dt^2 / 8 = 0.75 mrad at the 60 rad/s^2 limit.
 POSITION_TOLERANCE_M = 0.002
 HEADING_TOLERANCE_RAD = 0.005
 CURSOR_RGB = (0xE6, 0x00, 0x7E)
