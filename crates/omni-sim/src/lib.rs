@@ -5,7 +5,8 @@
 //! produces, free rollers with bearing friction, load transfer, wheel lift and tip-over, a
 //! battery that sags, integer encoders, a gyro and a pose sensor, and scheduled faults. It
 //! runs omni-core's controller — the firmware code itself — at its own rate behind a
-//! zero-order hold; the robot's software sees only its sensors.
+//! zero-order hold; the robot's software sees only its sensors. Every run can be watched:
+//! `report.html` (a self-contained replay) and an MCAP file for Foxglove.
 //!
 //! ```no_run
 //! let scenario = omni_sim::Scenario::demo();
@@ -19,8 +20,10 @@ pub mod error;
 pub mod experiments;
 pub mod figures;
 pub mod log;
+pub mod mcap_export;
 pub mod model;
 pub mod plant;
+pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sensors;
