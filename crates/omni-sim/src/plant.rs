@@ -169,6 +169,9 @@ pub struct Contacts<const N: usize> {
     pub limits: SVector<f64, N>,
     /// Slip speed of each contact (magnitude of the slip velocity), m/s.
     pub slip: SVector<f64, N>,
+    /// Magnitude of each contact's force (drive and roller parts together), N: at most
+    /// `mu N_i` (one friction cone per contact).
+    pub magnitude: SVector<f64, N>,
 }
 
 /// Energies since the start, J. Three balances hold to rounding at every step:
@@ -512,7 +515,14 @@ impl<const N: usize> Plant<N> {
             bus_voltage: battery,
             bus_current: 0.0,
             acceleration: Acceleration::zero(),
-            contacts: Contacts { forces: zero, roller_forces: zero, loads: zero, limits: zero, slip: zero },
+            contacts: Contacts {
+                forces: zero,
+                roller_forces: zero,
+                loads: zero,
+                limits: zero,
+                slip: zero,
+                magnitude: zero,
+            },
             energy: Energy::default(),
             first_lift: None,
             tipped: None,
@@ -672,8 +682,11 @@ impl<const N: usize> Plant<N> {
                     volts[k] = v;
                     let i0 = self.current[k];
                     // Motoring (current and speed alike) gives the wheel eta of the torque,
-                    // braking asks 1/eta of it (the gearbox loses power in both directions).
-                    let motoring = i0 * self.wheel_speed[k] >= 0.0;
+                    // braking asks 1/eta of it (the gearbox loses power in both directions);
+                    // the direction is that of the step's mean current at the speed it starts with.
+                    let w0 = self.wheel_speed[k];
+                    let mean_at_start = (1.0 - phi) * (v - d.back_emf_constant * g * w0) / d.resistance + phi * i0;
+                    let motoring = mean_at_start * w0 >= 0.0;
                     let eta = if motoring { d.efficiency } else { 1.0 / d.efficiency };
                     step.powered = true;
                     step.torque_per_amp = g * d.torque_constant * eta;
@@ -706,6 +719,7 @@ impl<const N: usize> Plant<N> {
             loads,
             limits: SVector::zeros(),
             slip: SVector::zeros(),
+            magnitude: SVector::zeros(),
         };
         let en = &mut self.energy;
         let mut bus_power = 0.0;
@@ -719,6 +733,7 @@ impl<const N: usize> Plant<N> {
             let c = &p.contacts[k];
             contacts.limits[k] = s.traction * c.free.dot(&Vector2::new(c.drive.y, -c.drive.x));
             contacts.slip[k] = sigma.norm();
+            contacts.magnitude[k] = grad.norm();
             // The tally at the step's mean velocity, where implicit Euler's equations give the
             // change of kinetic energy exactly (see `Energy`).
             let sigma_mid = (sigma + slip(&x0, s, k, d.wheel_radius)) * 0.5;
@@ -816,11 +831,13 @@ impl<const N: usize> Plant<N> {
         let mut evaluations = 1;
         for _ in 0..MAX_NEWTON {
             let dx = at.newton_step();
-            if at.negligible(&dx) {
-                break;
-            }
+            // A step small enough that the force laws are straight over it is taken with them
+            // linearised: the step's equations then hold exactly (to rounding).
             if let Some(linear) = at.linearised(&dx) {
                 return (x.add(&dx, 1.0), linear, evaluations);
+            }
+            if at.negligible(&dx) {
+                break;
             }
             let slope0 = at.directional(&dx);
             if slope0.is_nan() || slope0 >= 0.0 {

@@ -342,3 +342,32 @@ fn stiff_friction_is_stable() {
         assert!((vx[t.len() - 1] - 1.0).abs() < 0.01);
     }
 }
+
+/// The waypoint follower sees the robot only through the pose sensor: its tracking error
+/// grows with the sensor's noise and latency (averaged over four seeds of the noise).
+#[test]
+fn tracking_depends_on_the_pose_sensor() {
+    let mut s =
+        Scenario::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/motor_failure.toml"))
+            .unwrap();
+    s.faults.clear();
+    s.sim.duration = 6.0;
+    let rms = |noise: f64, latency: f64| {
+        let mut total = 0.0;
+        for seed in 1..=4 {
+            let mut s = s.clone();
+            s.sim.seed = seed;
+            s.sensors.pose.noise_m = noise;
+            s.sensors.pose.noise_deg = noise * 250.0;
+            s.sensors.pose.latency = latency;
+            total += run(&s, &mut |_| {}).unwrap().summary.tracking_rms;
+        }
+        total / 4.0
+    };
+    let by_noise: Vec<f64> = [0.0, 0.02, 0.05, 0.1].iter().map(|n| rms(*n, 0.0)).collect();
+    let by_latency: Vec<f64> = [0.0, 0.2, 0.3].iter().map(|l| rms(0.0, *l)).collect();
+    eprintln!("cross-track RMS by pose noise 0/20/50/100 mm: {by_noise:.4?}; by latency 0/0.2/0.3 s: {by_latency:.4?}");
+    assert!(by_noise.windows(2).all(|w| w[1] > w[0]), "{by_noise:?}");
+    assert!(by_latency.windows(2).all(|w| w[1] > w[0]), "{by_latency:?}");
+    assert!(by_noise[3] > 2.0 * by_noise[0] && by_latency[2] > 2.0 * by_latency[0]);
+}
