@@ -25,6 +25,7 @@ use crate::error::{Error, in_range, positive};
 use crate::limits::{MotionLimits, TwistLimiter, desaturate};
 use crate::motion::{Acceleration, Twist};
 use crate::motor::{DcMotor, VoltageModel};
+use crate::motor_monitor::{MotorMonitor, MotorMonitorConfig, MotorStatus};
 use crate::odometry::{Odometry, Pose, about_point, field_to_body};
 use crate::pid::{Pid, PidConfig, pid_fields};
 use crate::real::Real;
@@ -109,6 +110,8 @@ impl Faults {
     pub const VOLTAGE_SATURATED: Faults = Faults(32);
     /// The forces were scaled down to the traction (or current) limits.
     pub const TRACTION_LIMITED: Faults = Faults(64);
+    /// The motor monitor found a failed motor this tick and dropped it from the allocation.
+    pub const MOTOR_FAILED: Faults = Faults(128);
 
     /// True when every flag of `other` is set.
     pub const fn contains(self, other: Faults) -> bool {
@@ -158,6 +161,8 @@ pub struct Status<T> {
     pub acceleration_scale: T,
     /// The fraction (0..1] of the commanded twist the wheel-speed limit allowed.
     pub wheel_speed_scale: T,
+    /// The motor monitor's view of this sample (`None` when it is off or has no history).
+    pub motor: Option<MotorStatus<T>>,
 }
 
 /// Motor commands and status of one step.
@@ -251,6 +256,9 @@ pub struct ControllerConfig<T: Real, const N: usize> {
     pub gyro_weight: T,
     /// What a believable sample looks like.
     pub plausibility: Plausibility<T>,
+    /// The motor monitor, which drops a motor it finds failed from the allocation (`None`:
+    /// off; motors are then only dropped by [`Controller::set_healthy`]).
+    pub motor_monitor: Option<MotorMonitorConfig<T>>,
 }
 
 impl<T: Real, const N: usize> ControllerConfig<T, N> {
@@ -279,6 +287,9 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         positive(self.command_timeout, "command_timeout")?;
         in_range(self.gyro_weight, "gyro_weight", 0.0, 1.0)?;
         self.plausibility.validate()?;
+        if let Some(m) = &self.motor_monitor {
+            m.validate()?;
+        }
         Ok(())
     }
 }
@@ -292,6 +303,18 @@ pub struct LoadTransfer<T> {
     pub mu: T,
     /// Height of the centre of mass above the floor, m.
     pub com_height: T,
+}
+
+/// What a step applied, for the motor monitor's next tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Applied<T: Real, const N: usize> {
+    /// The rate of the body-frame twist the motors' expected forces give.
+    dv_dt: nalgebra::Vector3<T>,
+    /// Each motor's expected force, N, and the part its back-EMF takes from it, N.
+    forces: SVector<T, N>,
+    emf: SVector<T, N>,
+    /// No reason to distrust the model (no timeout).
+    quiet: bool,
 }
 
 /// A command whose speeds exceed the wheel-speed limit by this factor is a corrupted packet,
@@ -328,6 +351,10 @@ pub struct Controller<T: Real, const N: usize> {
     load_model: Option<LoadTransferModel<T, N>>,
     /// Largest plausible commanded speed (m/s), turn rate (rad/s) and centre offset (m).
     command_bounds: (T, T, T),
+    /// The motor monitor, and what the last step applied: the acceleration its voltages
+    /// should give (the terms of dv/dt), each motor's force, and whether the model held.
+    monitor: Option<MotorMonitor<T, N>>,
+    applied: Option<Applied<T, N>>,
 }
 
 impl<T: Real, const N: usize> Controller<T, N> {
@@ -362,6 +389,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
             voltage: config.motors.map(|m| m.voltage_model()),
             load_model,
             command_bounds: (speed, speed / layout.radius(), layout.radius() * factor),
+            monitor: config.motor_monitor.map(|m| MotorMonitor::new(robot.force_coupling(), layout.radius(), m)),
+            applied: None,
             robot,
             config,
         })
@@ -382,6 +411,10 @@ impl<T: Real, const N: usize> Controller<T, N> {
     #[must_use = "false means the robot can no longer drive in every direction"]
     pub fn set_healthy(&mut self, healthy: [bool; N]) -> bool {
         self.allocator.set_healthy(healthy);
+        if let Some(m) = &mut self.monitor {
+            m.reset();
+        }
+        self.applied = None;
         self.allocator.is_omnidirectional()
     }
 
@@ -445,9 +478,34 @@ impl<T: Real, const N: usize> Controller<T, N> {
         self.tick = self.tick.wrapping_add(1);
 
         // Estimate.
-        let layout = self.robot.layout();
-        let (slip, estimate) = self.slip.update(layout, &measurements.wheel_speeds, dt);
+        let (slip, estimate) = self.slip.update(self.robot.layout(), &measurements.wheel_speeds, dt);
         self.estimate = estimate;
+
+        // The motor monitor: did the last step's voltages give the acceleration they should?
+        let mut motor = None;
+        if let (Some(monitor), Some(ap)) = (&mut self.monitor, self.applied) {
+            let quiet = ap.quiet && !slip.slipping;
+            let status = monitor.update(
+                &estimate.to_vector(),
+                &ap.dv_dt,
+                &ap.forces,
+                &ap.emf,
+                quiet,
+                self.allocator.healthy(),
+                dt,
+            );
+            if let Some(k) = status.failed {
+                let mut mask = *self.allocator.healthy();
+                if let Some(m) = mask.get_mut(k) {
+                    *m = false;
+                }
+                self.allocator.set_healthy(mask);
+                monitor.reset();
+                faults |= Faults::MOTOR_FAILED;
+            }
+            motor = Some(status);
+        }
+        let layout = self.robot.layout();
 
         // Target twist in the body frame; a stale command means a controlled stop.
         let mut target = Twist::zero();
@@ -559,6 +617,29 @@ impl<T: Real, const N: usize> Controller<T, N> {
         if !finite_out {
             return self.safe_output(faults | Faults::NON_FINITE_OUTPUT);
         }
+        if self.monitor.is_some() {
+            // The forces these voltages give at the measured speeds (the motor model), and the
+            // acceleration of the body-frame twist they should cause.
+            let mut expected = SVector::<T, N>::zeros();
+            let mut emf = SVector::<T, N>::zeros();
+            for ((((e, b), m), (v, s)), ok) in expected
+                .iter_mut()
+                .zip(emf.iter_mut())
+                .zip(self.voltage.iter())
+                .zip(voltages.iter().zip(measurements.wheel_speeds.iter()))
+                .zip(self.allocator.healthy())
+            {
+                if *ok {
+                    let volts = if m.inverted { -*v } else { *v };
+                    *b = m.speed_gain * *s / m.force_gain;
+                    *e = volts / m.force_gain - *b;
+                }
+            }
+            let turn = nalgebra::Vector3::new(-estimate.omega * estimate.vy, estimate.omega * estimate.vx, T::zero());
+            let dv_dt = self.robot.force_coupling() * expected - self.robot.turning_coupling() * turn;
+            let quiet = !faults.contains(Faults::COMMAND_TIMEOUT);
+            self.applied = Some(Applied { dv_dt, forces: expected, emf, quiet });
+        }
         self.odometry.update(&estimate, dt, measurements.gyro_rate);
         let status = Status {
             faults,
@@ -569,6 +650,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
             pose: self.odometry.pose(),
             acceleration_scale,
             wheel_speed_scale,
+            motor,
         };
         Output { forces, voltages, duty, brake: false, status }
     }
@@ -593,7 +675,10 @@ impl<T: Real, const N: usize> Controller<T, N> {
             pose: self.odometry.pose(),
             acceleration_scale: T::zero(),
             wheel_speed_scale: T::zero(),
+            motor: None,
         };
+        // A braking step applies no voltage: the monitor must not compare it with the last.
+        self.applied = None;
         Output { forces: SVector::zeros(), voltages: SVector::zeros(), duty: SVector::zeros(), brake: true, status }
     }
 }

@@ -16,6 +16,7 @@ use crate::layout::Layout;
 use crate::limits::{MotionLimits, Priority};
 use crate::motion::Acceleration;
 use crate::motor::{DcMotor, back_emf_constant};
+use crate::motor_monitor::MotorMonitorConfig;
 use crate::pid::PidConfig;
 use crate::real::Real;
 use crate::slip::SlipConfig;
@@ -126,5 +127,6 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
         command_timeout: c(COMMAND_TIMEOUT),
         gyro_weight: T::zero(),
         plausibility: Plausibility::for_limits(&limits),
+        motor_monitor: Some(MotorMonitorConfig::default()),
     })
 }

@@ -339,6 +339,7 @@ pub fn build<const N: usize>(s: &Scenario) -> Result<Model<N>, SimError> {
         command_timeout: c.command_timeout,
         gyro_weight: c.gyro_weight,
         plausibility: Plausibility::for_limits(&limits),
+        motor_monitor: c.motor_monitor.then(omni_core::MotorMonitorConfig::default),
     };
     config.validate().map_err(&cfg_err)?;
     for (k, f) in s.faults.iter().enumerate() {

@@ -232,6 +232,10 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
                 bus_current: plant.bus_current,
                 slip_threshold: threshold,
                 solver_iterations: plant.iterations as f64,
+                motor_monitor: out.status.motor.map_or((-1.0, f64::NAN, f64::NAN), |m| {
+                    let (k, d) = m.suspect.map_or((-1.0, f64::NAN), |(k, d)| (k as f64, d));
+                    (k, d, m.residual.norm())
+                }),
                 slip_level: out.status.slip.level,
                 slip_flag: out.status.slip.slipping,
                 slip_wheel: out.status.slip.wheel.map_or(-1.0, |w| w as f64),

@@ -299,6 +299,9 @@ pub struct ControllerSpec {
     pub compute_latency: f64,
     /// Share of the odometry's rotation taken from the gyro, 0 to 1 (needs `[sensors.gyro]`).
     pub gyro_weight: f64,
+    /// The controller's motor monitor finds failed motors on its own (omni-core's
+    /// `MotorMonitor`, default settings).
+    pub motor_monitor: bool,
 }
 
 impl Default for ControllerSpec {
@@ -321,6 +324,7 @@ impl Default for ControllerSpec {
             sensor_delay: 0.0,
             compute_latency: 0.0,
             gyro_weight: 0.0,
+            motor_monitor: true,
         }
     }
 }

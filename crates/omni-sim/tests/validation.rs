@@ -279,7 +279,11 @@ fn dropped_and_nan_samples() {
     assert_eq!(rejected, 5);
     // Only the logged samples themselves hold the NaN.
     for (n, c) in r.log.columns() {
-        let may_be_nan = n == "cross_track" || n.starts_with("measured_") || n.starts_with("pose_meas_");
+        let may_be_nan = n == "cross_track"
+            || n.starts_with("measured_")
+            || n.starts_with("pose_meas_")
+            || n == "motor_deficit"
+            || n == "motor_residual";
         assert!(may_be_nan || c.iter().all(|x| x.is_finite()), "{n}");
     }
     let vx = *r.log.column("vx").unwrap().last().unwrap();
