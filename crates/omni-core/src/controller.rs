@@ -26,7 +26,7 @@ use crate::limits::{MotionLimits, TwistLimiter, desaturate};
 use crate::motion::{Acceleration, Twist};
 use crate::motor::{DcMotor, VoltageModel};
 use crate::motor_monitor::{MotorMonitor, MotorMonitorConfig, MotorStatus};
-use crate::odometry::{Odometry, Pose, about_point, field_to_body};
+use crate::odometry::{Heading, Odometry, Pose, about_point, field_to_body};
 use crate::pid::{Pid, PidConfig, pid_fields};
 use crate::real::Real;
 use crate::slip::{SlipConfig, SlipMonitor, SlipStatus};
@@ -431,6 +431,19 @@ impl<T: Real, const N: usize> Controller<T, N> {
     /// The odometry pose.
     pub fn pose(&self) -> Pose<T> {
         self.odometry.pose()
+    }
+
+    /// The slip monitor's filtered residual `P m` of the last sample, m/s per wheel (what a
+    /// [`crate::PoseEstimator`] weighs the wheels by).
+    pub fn slip_residual(&self) -> &SVector<T, N> {
+        self.slip.residual()
+    }
+
+    /// Takes the pose from an estimator (e.g. [`crate::PoseEstimator`]) in place of the
+    /// controller's own odometry, for field-relative commands: `heading` is the estimate's
+    /// heading with its unit vector, so no trigonometry runs.
+    pub fn set_pose_estimate(&mut self, x: T, y: T, heading: &Heading<T>) {
+        self.odometry.set(x, y, heading);
     }
 
     /// True for a command with finite, plausible numbers (see [`IMPLAUSIBLE_COMMAND_FACTOR`]).

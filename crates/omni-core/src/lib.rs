@@ -49,6 +49,7 @@ mod capability;
 pub mod controller;
 pub mod dynamics;
 pub mod error;
+pub mod estimation;
 pub mod layout;
 pub mod limits;
 pub mod motion;
@@ -70,6 +71,7 @@ pub use controller::{
 };
 pub use dynamics::Robot;
 pub use error::Error;
+pub use estimation::{EstimatorConfig, PoseEstimator, PoseFix};
 pub use layout::Layout;
 pub use limits::{MotionLimits, Priority, TwistLimiter};
 pub use motion::{Acceleration, Twist};

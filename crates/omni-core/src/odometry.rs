@@ -184,6 +184,12 @@ impl<T: Real> Odometry<T> {
         &self.heading
     }
 
+    /// Moves the pose to `(x, y)` m with `heading` (no trigonometry).
+    pub fn set(&mut self, x: T, y: T, heading: &Heading<T>) {
+        self.position = Vector2::new(x, y);
+        self.heading = *heading;
+    }
+
     /// Moves the pose to `pose` (e.g. from a camera fix).
     pub fn reset(&mut self, pose: Pose<T>) {
         self.position = Vector2::new(pose.x, pose.y);

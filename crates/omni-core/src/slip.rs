@@ -148,6 +148,11 @@ impl<T: Real, const N: usize> SlipMonitor<T, N> {
         &self.config
     }
 
+    /// The filtered slip residual `P m` of the last sample, m/s per wheel.
+    pub fn residual(&self) -> &SVector<T, N> {
+        &self.residual
+    }
+
     /// Clears the flag and the debounce counters.
     pub fn reset(&mut self) {
         self.above = 0;

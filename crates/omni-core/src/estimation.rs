@@ -1,0 +1,471 @@
+//! A slip-aware pose estimator: an extended Kalman filter over the pose, the body twist and
+//! the gyro's bias, fusing wheel speeds (each with a noise raised by its share of the slip
+//! residual), a gyro rate and late absolute pose fixes (vision with latency).
+//!
+//! The paper's consistency check knows every tick how far the wheels disagree with any rigid
+//! motion. Odometry and the peers' estimators trust the wheels with a fixed covariance; here
+//! a wheel whose speed the residual `P m` says is off counts for less, in proportion, and
+//! when the robot slides as a whole (the wheels agree with each other but not with the
+//! gyro) all of them do. So a slipping wheel stops corrupting the pose.
+//!
+//! State `x = (x, y, heading, vx, vy, omega, gyro_bias)`: world position (m), heading (rad),
+//! body twist (m/s, m/s, rad/s), bias (rad/s). The motion model holds the twist constant
+//! over a tick (the exact SE(2) exponential of [`crate::odometry`], no trigonometry) with
+//! white acceleration noise; measurements are applied one scalar at a time (no matrix
+//! inverse). A fixed history of the last `H` ticks (inputs, states and covariances) lets a
+//! pose fix stamped up to `H` ticks in the past correct the present: the filter goes back to
+//! the tick of the stamp, applies the fix there, and replays the ticks since (exact: with
+//! noise-free measurements the result equals having had the fix on time).
+
+// The state and covariance are fixed-size nalgebra matrices indexed by constants: every
+// index is in bounds by construction, the optimiser removes the checks, and the firmware's
+// link-time panic check (firmware/src/bin/panic_check.rs) proves that no panic path is left.
+#![allow(clippy::indexing_slicing)]
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::{Error, in_range, positive};
+use crate::layout::Layout;
+use crate::motion::Twist;
+use crate::odometry::{Heading, Pose, se2_coefficients, wrap_angle};
+use crate::real::Real;
+
+/// Size of the state.
+const S: usize = 7;
+type State<T> = SVector<T, S>;
+type Cov<T> = SMatrix<T, S, S>;
+
+/// Noise levels and the slip weighting, as standard deviations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct EstimatorConfig<T> {
+    /// Wheel speed noise, m/s (encoder quantisation: one tick per period over sqrt 6).
+    pub wheel_speed: T,
+    /// Relative wheel speed error (radius tolerance), share of the speed.
+    pub wheel_speed_relative: T,
+    /// Each wheel's noise grows by this many times the slip the residual attributes to it
+    /// (m/s): `r_k / P_kk`, the slip of wheel k alone that would explain the residual,
+    /// times the share of the residual it explains, `r_k^2 / (P_kk |r|^2)`. With five or more
+    /// wheels this singles out the slipping wheel; with four the residual has one dimension
+    /// and every wheel counts for less alike.
+    pub slip_gain: T,
+    /// Gyro rate noise, rad/s.
+    pub gyro: T,
+    /// Random walk of the gyro's bias, rad/s per square-root second.
+    pub gyro_bias_walk: T,
+    /// Initial uncertainty of the gyro's bias, rad/s.
+    pub gyro_bias: T,
+    /// Translational acceleration the motion model does not know, m/s^2 (white noise
+    /// density times the square root of the control rate: what a tick's velocity may change).
+    pub acceleration: T,
+    /// Angular acceleration it does not know, rad/s^2.
+    pub angular_acceleration: T,
+    /// Above this many standard deviations of disagreement between the gyro and the wheels'
+    /// turn rate the robot slides as a whole, and every wheel counts for
+    /// [`Self::slide_derate`] of its weight.
+    pub slide_threshold: T,
+    /// The factor on the wheels' variance while the robot slides as a whole.
+    pub slide_derate: T,
+}
+
+impl<T: Real> Default for EstimatorConfig<T> {
+    /// For the default robot: 5 mm/s plus 1 % per wheel, slip gain 3, gyro 0.1 deg/s with a
+    /// bias walk of 0.005 deg/s per sqrt(s) and 0.5 deg/s initially, 20 m/s^2 and 300 rad/s^2
+    /// of unknown acceleration (the controller changes the twist fast), slide at 4 sigma,
+    /// wheels then 100 times less trusted.
+    fn default() -> Self {
+        let c = |x: f64| nalgebra::convert::<f64, T>(x);
+        Self {
+            wheel_speed: c(0.005),
+            wheel_speed_relative: c(0.01),
+            slip_gain: c(3.0),
+            gyro: c(0.1f64.to_radians()),
+            gyro_bias_walk: c(0.005f64.to_radians()),
+            gyro_bias: c(0.5f64.to_radians()),
+            acceleration: c(20.0),
+            angular_acceleration: c(300.0),
+            slide_threshold: c(4.0),
+            slide_derate: c(100.0),
+        }
+    }
+}
+
+impl<T: Real> EstimatorConfig<T> {
+    /// Checks that every level is finite and positive (the derate at least 1).
+    pub fn validate(&self) -> Result<(), Error> {
+        positive(self.wheel_speed, "estimator.wheel_speed")?;
+        in_range(self.wheel_speed_relative, "estimator.wheel_speed_relative", 0.0, f64::INFINITY)?;
+        in_range(self.slip_gain, "estimator.slip_gain", 0.0, f64::INFINITY)?;
+        positive(self.gyro, "estimator.gyro")?;
+        in_range(self.gyro_bias_walk, "estimator.gyro_bias_walk", 0.0, f64::INFINITY)?;
+        in_range(self.gyro_bias, "estimator.gyro_bias", 0.0, f64::INFINITY)?;
+        positive(self.acceleration, "estimator.acceleration")?;
+        positive(self.angular_acceleration, "estimator.angular_acceleration")?;
+        positive(self.slide_threshold, "estimator.slide_threshold")?;
+        in_range(self.slide_derate, "estimator.slide_derate", 1.0, f64::INFINITY)?;
+        Ok(())
+    }
+}
+
+/// An absolute pose measurement (a camera's fix) with its standard deviations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct PoseFix<T> {
+    /// The pose seen, world frame.
+    pub pose: Pose<T>,
+    /// How long ago it was taken, s (its latency).
+    pub age: T,
+    /// Standard deviation of each position coordinate, m.
+    pub position_std: T,
+    /// Standard deviation of the heading, rad.
+    pub heading_std: T,
+}
+
+/// What one tick's update was given (kept for the replay after a late fix).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Tick<T: Real, const N: usize> {
+    dt: T,
+    wheel_speeds: SVector<T, N>,
+    residual: SVector<T, N>,
+    gyro: Option<T>,
+    /// The state and covariance after this tick's update.
+    state: State<T>,
+    covariance: Cov<T>,
+}
+
+/// The estimate: pose and twist with their uncertainty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate<T> {
+    /// The pose (heading wrapped to `(-pi, pi]`).
+    pub pose: Pose<T>,
+    /// The body twist.
+    pub twist: Twist<T>,
+    /// The gyro's bias, rad/s.
+    pub gyro_bias: T,
+    /// The covariance of `(x, y, heading)`.
+    pub pose_covariance: SMatrix<T, 3, 3>,
+    /// True while the robot was judged to slide as a whole this tick.
+    pub sliding: bool,
+}
+
+/// The pose estimator of an `N`-wheel robot, with a history of `H` ticks for late fixes
+/// (48 ms at 1 kHz by default).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseEstimator<T: Real, const N: usize, const H: usize = 48> {
+    config: EstimatorConfig<T>,
+    d: SMatrix<T, N, 3>,
+    /// The diagonal of the projector `P = I - D D+`.
+    p_diag: SVector<T, N>,
+    x: State<T>,
+    p: Cov<T>,
+    heading: Heading<T>,
+    history: [Option<Tick<T, N>>; H],
+    /// Index of the newest entry of the history ring.
+    newest: usize,
+    sliding: bool,
+}
+
+impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
+    /// An estimator for `layout` starting at `pose` (known to `position_std` m and
+    /// `heading_std` rad), at rest.
+    pub fn new(
+        layout: &Layout<T, N>,
+        config: EstimatorConfig<T>,
+        pose: Pose<T>,
+        position_std: T,
+        heading_std: T,
+    ) -> Result<Self, Error> {
+        config.validate()?;
+        in_range(position_std, "position_std", 0.0, f64::INFINITY)?;
+        in_range(heading_std, "heading_std", 0.0, f64::INFINITY)?;
+        let mut x = State::zeros();
+        x[0] = pose.x;
+        x[1] = pose.y;
+        x[2] = wrap_angle(pose.heading);
+        let small: T = nalgebra::convert(1e-6);
+        let diag = SVector::<T, S>::from([
+            position_std * position_std,
+            position_std * position_std,
+            heading_std * heading_std,
+            small,
+            small,
+            small,
+            config.gyro_bias * config.gyro_bias,
+        ]);
+        Ok(Self {
+            config,
+            d: *layout.velocity_coupling(),
+            p_diag: layout.projector().diagonal(),
+            x,
+            p: Cov::from_diagonal(&diag),
+            heading: Heading::from_angle(pose.heading),
+            history: [None; H],
+            newest: 0,
+            sliding: false,
+        })
+    }
+
+    /// The current estimate.
+    pub fn estimate(&self) -> Estimate<T> {
+        Estimate {
+            pose: Pose { x: self.x[0], y: self.x[1], heading: self.heading.angle() },
+            twist: Twist::new(self.x[3], self.x[4], self.x[5]),
+            gyro_bias: self.x[6],
+            pose_covariance: self.p.fixed_view::<3, 3>(0, 0).into_owned(),
+            sliding: self.sliding,
+        }
+    }
+
+    /// The heading with its unit vector (for field-relative commands, without trigonometry).
+    pub fn heading(&self) -> &Heading<T> {
+        &self.heading
+    }
+
+    /// The state `(x, y, heading, vx, vy, omega, bias)` and its covariance.
+    pub fn state(&self) -> (&SVector<T, 7>, &SMatrix<T, 7, 7>) {
+        (&self.x, &self.p)
+    }
+
+    /// One tick of `dt` s: predict, then fuse the measured wheel speeds (m/s), their slip
+    /// residual (`P m`, filtered, e.g. [`crate::Controller::slip_residual`]; zeros to trust
+    /// every wheel alike) and a gyro rate (rad/s). A non-finite input or `dt <= 0` changes
+    /// nothing and returns `false`.
+    pub fn update(&mut self, wheel_speeds: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>, dt: T) -> bool {
+        let finite = |v: &SVector<T, N>| v.iter().all(|x| x.is_finite());
+        if !(dt.is_finite()
+            && dt > T::zero()
+            && finite(wheel_speeds)
+            && finite(residual)
+            && gyro.is_none_or(|g| g.is_finite()))
+        {
+            return false;
+        }
+        self.tick(dt, wheel_speeds, residual, gyro);
+        let state_ok = self.x.iter().all(|v| v.is_finite()) && self.p.iter().all(|v| v.is_finite());
+        if !state_ok {
+            // Unreachable for finite inputs; never let a NaN stay in the state.
+            self.recover();
+            return false;
+        }
+        self.newest = (self.newest + 1) % H.max(1);
+        if let Some(slot) = self.history.get_mut(self.newest) {
+            *slot = Some(Tick {
+                dt,
+                wheel_speeds: *wheel_speeds,
+                residual: *residual,
+                gyro,
+                state: self.x,
+                covariance: self.p,
+            });
+        }
+        true
+    }
+
+    /// Fuses a pose fix taken `fix.age` s ago: applied at the tick it was taken, the ticks
+    /// since replayed. Returns `false` (and changes nothing) for a non-finite fix, a negative
+    /// age, or one older than the history.
+    pub fn fuse_pose(&mut self, fix: &PoseFix<T>) -> bool {
+        let p = &fix.pose;
+        let ok = [p.x, p.y, p.heading, fix.age, fix.position_std, fix.heading_std].iter().all(|v| v.is_finite())
+            && fix.age >= T::zero()
+            && fix.position_std > T::zero()
+            && fix.heading_std > T::zero();
+        if !ok {
+            return false;
+        }
+        // Walk back through the history until the ticks' durations cover the age.
+        let mut back = 0usize;
+        let mut elapsed = T::zero();
+        let half_tick = |t: &Tick<T, N>| t.dt / nalgebra::convert::<f64, T>(2.0);
+        loop {
+            let idx = (self.newest + H - back) % H;
+            let Some(Some(t)) = self.history.get(idx) else { return back == 0 && self.fix_now(fix) };
+            if elapsed + half_tick(t) >= fix.age {
+                break;
+            }
+            elapsed += t.dt;
+            back += 1;
+            if back >= H {
+                return false;
+            }
+        }
+        if back == 0 {
+            return self.fix_now(fix);
+        }
+        // The state after the tick of the stamp; apply the fix there; replay the rest.
+        let idx = (self.newest + H - back) % H;
+        let Some(Some(at)) = self.history.get(idx).copied() else { return false };
+        let (saved_x, saved_p, saved_heading) = (self.x, self.p, self.heading);
+        self.x = at.state;
+        self.p = at.covariance;
+        self.heading = Heading::from_angle(self.x[2]);
+        self.apply_fix(fix);
+        for step in (0..back).rev() {
+            let i = (self.newest + H - step) % H;
+            let Some(Some(t)) = self.history.get(i).copied() else { break };
+            self.tick(t.dt, &t.wheel_speeds, &t.residual, t.gyro);
+            if let Some(Some(slot)) = self.history.get_mut(i) {
+                slot.state = self.x;
+                slot.covariance = self.p;
+            }
+        }
+        if !(self.x.iter().all(|v| v.is_finite()) && self.p.iter().all(|v| v.is_finite())) {
+            (self.x, self.p, self.heading) = (saved_x, saved_p, saved_heading);
+            return false;
+        }
+        true
+    }
+
+    fn fix_now(&mut self, fix: &PoseFix<T>) -> bool {
+        self.apply_fix(fix);
+        if let Some(Some(slot)) = self.history.get_mut(self.newest) {
+            slot.state = self.x;
+            slot.covariance = self.p;
+        }
+        true
+    }
+
+    /// Back to a valid state after a numerical failure: the pose kept where finite, the rest
+    /// reset, the covariance wide.
+    fn recover(&mut self) {
+        let c = &self.config;
+        for v in self.x.iter_mut() {
+            if !v.is_finite() {
+                *v = T::zero();
+            }
+        }
+        let big: T = nalgebra::convert(1.0);
+        self.p = Cov::from_diagonal(&SVector::<T, S>::from([big, big, big, big, big, big, c.gyro_bias * c.gyro_bias]));
+        self.heading = Heading::from_angle(self.x[2]);
+        self.history = [None; H];
+    }
+
+    /// Predict over `dt`, then the wheel and gyro updates.
+    fn tick(&mut self, dt: T, m: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>) {
+        self.predict(dt);
+        let c = self.config;
+        // The robot slides as a whole when the gyro and the wheels' least-squares turn rate
+        // disagree beyond their noise.
+        let wheel_omega = self.wheel_turn_rate(m);
+        self.sliding = match gyro {
+            Some(g) => {
+                let bias_var = self.p[(6, 6)];
+                let sigma2 = c.gyro * c.gyro + bias_var + self.omega_variance_of_wheels(m);
+                let gap = g - self.x[6] - wheel_omega;
+                gap * gap > c.slide_threshold * c.slide_threshold * sigma2
+            }
+            None => false,
+        };
+        let derate = if self.sliding { c.slide_derate } else { T::one() };
+        let d = self.d;
+        let energy = residual.norm_squared();
+        let tiny: T = nalgebra::convert(1e-9);
+        let p_diag = self.p_diag;
+        for (((row, s), r), pkk) in d.row_iter().zip(m.iter()).zip(residual.iter()).zip(p_diag.iter()) {
+            let base = c.wheel_speed + c.wheel_speed_relative * s.abs();
+            // The slip of this wheel alone that explains the residual, times its share of it.
+            let slip = if *pkk > tiny && energy > T::zero() {
+                let share = *r * *r / (*pkk * energy);
+                (*r / *pkk).abs() * share
+            } else {
+                T::zero()
+            };
+            let sigma = base + c.slip_gain * slip;
+            let mut h = SVector::<T, S>::zeros();
+            h[3] = row[0];
+            h[4] = row[1];
+            h[5] = row[2];
+            let predicted = h.dot(&self.x);
+            self.scalar_update(&h, *s - predicted, sigma * sigma * derate);
+        }
+        if let Some(g) = gyro {
+            let mut h = SVector::<T, S>::zeros();
+            h[5] = T::one();
+            h[6] = T::one();
+            let predicted = self.x[5] + self.x[6];
+            self.scalar_update(&h, g - predicted, c.gyro * c.gyro);
+        }
+    }
+
+    /// The wheels' least-squares turn rate, `(D+ m)_omega`, without storing `D+`: from the
+    /// normal equations solved for this one component (a 3x3 with the layout's `D`).
+    fn wheel_turn_rate(&self, m: &SVector<T, N>) -> T {
+        let g = self.d.transpose() * self.d;
+        let rhs = self.d.transpose() * m;
+        g.try_inverse().map_or(T::zero(), |inv| (inv * rhs)[2])
+    }
+
+    fn omega_variance_of_wheels(&self, m: &SVector<T, N>) -> T {
+        let c = &self.config;
+        let g = self.d.transpose() * self.d;
+        let base = c.wheel_speed + c.wheel_speed_relative * m.amax();
+        g.try_inverse().map_or(T::zero(), |inv| inv[(2, 2)] * base * base)
+    }
+
+    /// The motion model: constant body twist over `dt` (the SE(2) exponential), white
+    /// acceleration noise, a random walk of the bias.
+    fn predict(&mut self, dt: T) {
+        let (vx, vy, w) = (self.x[3], self.x[4], self.x[5]);
+        let th = w * dt;
+        let (a, b) = se2_coefficients(th);
+        let (c, s) = (self.heading.cos(), self.heading.sin());
+        // Body displacement and its derivatives.
+        let (dx, dy) = ((a * vx - b * vy) * dt, (b * vx + a * vy) * dt);
+        self.x[0] += c * dx - s * dy;
+        self.x[1] += s * dx + c * dy;
+        self.heading.turn(th);
+        self.x[2] = self.heading.angle();
+        // Jacobian (the SE(2) coefficients' own dependence on omega is second order).
+        let mut f = Cov::<T>::identity();
+        let half: T = nalgebra::convert(0.5);
+        f[(0, 2)] = -(s * dx + c * dy);
+        f[(1, 2)] = c * dx - s * dy;
+        let (ddx_dvx, ddy_dvx) = (a * dt, b * dt);
+        let (ddx_dvy, ddy_dvy) = (-b * dt, a * dt);
+        let (ddx_dw, ddy_dw) = (-vy * dt * dt * half, vx * dt * dt * half);
+        f[(0, 3)] = c * ddx_dvx - s * ddy_dvx;
+        f[(1, 3)] = s * ddx_dvx + c * ddy_dvx;
+        f[(0, 4)] = c * ddx_dvy - s * ddy_dvy;
+        f[(1, 4)] = s * ddx_dvy + c * ddy_dvy;
+        f[(0, 5)] = c * ddx_dw - s * ddy_dw;
+        f[(1, 5)] = s * ddx_dw + c * ddy_dw;
+        f[(2, 5)] = dt;
+        let cfg = &self.config;
+        let qa = cfg.acceleration * cfg.acceleration * dt * dt;
+        let qw = cfg.angular_acceleration * cfg.angular_acceleration * dt * dt;
+        let qb = cfg.gyro_bias_walk * cfg.gyro_bias_walk * dt;
+        let q = SVector::<T, S>::from([T::zero(), T::zero(), T::zero(), qa, qa, qw, qb]);
+        self.p = f * self.p * f.transpose() + Cov::from_diagonal(&q);
+    }
+
+    /// The pose fix as three scalar updates (heading innovation wrapped).
+    fn apply_fix(&mut self, fix: &PoseFix<T>) {
+        let (sp, sh) = (fix.position_std * fix.position_std, fix.heading_std * fix.heading_std);
+        for (k, z, r) in [(0usize, fix.pose.x, sp), (1, fix.pose.y, sp), (2, fix.pose.heading, sh)] {
+            let mut h = SVector::<T, S>::zeros();
+            h[k] = T::one();
+            let innovation = if k == 2 { wrap_angle(z - self.x[2]) } else { z - self.x[k] };
+            self.scalar_update(&h, innovation, r);
+        }
+    }
+
+    /// A scalar Kalman update with measurement row `h`, innovation `nu`, variance `r`.
+    fn scalar_update(&mut self, h: &SVector<T, S>, nu: T, r: T) {
+        let ph = self.p * h;
+        let s = h.dot(&ph) + r;
+        if !s.is_finite() || s <= T::zero() {
+            return;
+        }
+        let k = ph / s;
+        let before = self.x[2];
+        self.x += k * nu;
+        // Symmetric form of P - K h P.
+        self.p -= k * ph.transpose();
+        self.p = (self.p + self.p.transpose()) * nalgebra::convert::<f64, T>(0.5);
+        let turn = self.x[2] - before;
+        if turn.abs() > T::zero() {
+            self.heading.turn(turn);
+            self.x[2] = self.heading.angle();
+        }
+    }
+}
