@@ -385,6 +385,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             let predicted = self.x[5] + self.x[6];
             self.scalar_update(&h, g - predicted, c.gyro * c.gyro);
         }
+        self.settle();
     }
 
     /// The wheels' least-squares turn rate, `(D+ m)_omega`, without storing `D+`: from the
@@ -413,29 +414,51 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let (dx, dy) = ((a * vx - b * vy) * dt, (b * vx + a * vy) * dt);
         self.x[0] += c * dx - s * dy;
         self.x[1] += s * dx + c * dy;
-        self.heading.turn(th);
+        self.heading.turn_with(th, (a, b));
         self.x[2] = self.heading.angle();
-        // Jacobian (the SE(2) coefficients' own dependence on omega is second order).
-        let mut f = Cov::<T>::identity();
+        // The Jacobian is I + E with E nonzero only in rows 0..3, columns 2..6 (the SE(2)
+        // coefficients' own dependence on omega is second order): P' = F P F^T + Q without
+        // the full 7x7 products.
         let half: T = nalgebra::convert(0.5);
-        f[(0, 2)] = -(s * dx + c * dy);
-        f[(1, 2)] = c * dx - s * dy;
         let (ddx_dvx, ddy_dvx) = (a * dt, b * dt);
         let (ddx_dvy, ddy_dvy) = (-b * dt, a * dt);
         let (ddx_dw, ddy_dw) = (-vy * dt * dt * half, vx * dt * dt * half);
-        f[(0, 3)] = c * ddx_dvx - s * ddy_dvx;
-        f[(1, 3)] = s * ddx_dvx + c * ddy_dvx;
-        f[(0, 4)] = c * ddx_dvy - s * ddy_dvy;
-        f[(1, 4)] = s * ddx_dvy + c * ddy_dvy;
-        f[(0, 5)] = c * ddx_dw - s * ddy_dw;
-        f[(1, 5)] = s * ddx_dw + c * ddy_dw;
-        f[(2, 5)] = dt;
+        let e = SMatrix::<T, 3, 4>::new(
+            -(s * dx + c * dy),
+            c * ddx_dvx - s * ddy_dvx,
+            c * ddx_dvy - s * ddy_dvy,
+            c * ddx_dw - s * ddy_dw, //
+            c * dx - s * dy,
+            s * ddx_dvx + c * ddy_dvx,
+            s * ddx_dvy + c * ddy_dvy,
+            s * ddx_dw + c * ddy_dw, //
+            T::zero(),
+            T::zero(),
+            T::zero(),
+            dt,
+        );
+        // G = E P (3 x 7): rows 0..3 of F P - P.
+        let g: SMatrix<T, 3, S> = e * self.p.fixed_view::<4, S>(2, 0);
+        // F P F^T = P + [G; 0] + [G; 0]^T + [G E^T (3x3) in the corner].
+        let gee = g.fixed_view::<3, 4>(0, 2) * e.transpose();
+        for i in 0..3 {
+            for j in 0..S {
+                let v = g[(i, j)];
+                self.p[(i, j)] += v;
+                self.p[(j, i)] += v;
+            }
+            for j in 0..3 {
+                self.p[(i, j)] += gee[(i, j)];
+            }
+        }
         let cfg = &self.config;
         let qa = cfg.acceleration * cfg.acceleration * dt * dt;
         let qw = cfg.angular_acceleration * cfg.angular_acceleration * dt * dt;
         let qb = cfg.gyro_bias_walk * cfg.gyro_bias_walk * dt;
-        let q = SVector::<T, S>::from([T::zero(), T::zero(), T::zero(), qa, qa, qw, qb]);
-        self.p = f * self.p * f.transpose() + Cov::from_diagonal(&q);
+        self.p[(3, 3)] += qa;
+        self.p[(4, 4)] += qa;
+        self.p[(5, 5)] += qw;
+        self.p[(6, 6)] += qb;
     }
 
     /// The pose fix as three scalar updates (heading innovation wrapped).
@@ -447,25 +470,36 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             let innovation = if k == 2 { wrap_angle(z - self.x[2]) } else { z - self.x[k] };
             self.scalar_update(&h, innovation, r);
         }
+        self.settle();
     }
 
-    /// A scalar Kalman update with measurement row `h`, innovation `nu`, variance `r`.
+    /// A scalar Kalman update with measurement row `h` (nonzero in `rows` only), innovation
+    /// `nu`, variance `r`. The heading's unit vector follows in [`Self::settle`].
     fn scalar_update(&mut self, h: &SVector<T, S>, nu: T, r: T) {
-        let ph = self.p * h;
+        let mut ph = SVector::<T, S>::zeros();
+        for (j, hj) in h.iter().enumerate() {
+            if *hj != T::zero() {
+                ph += self.p.column(j) * *hj;
+            }
+        }
         let s = h.dot(&ph) + r;
         if !s.is_finite() || s <= T::zero() {
             return;
         }
         let k = ph / s;
-        let before = self.x[2];
         self.x += k * nu;
-        // Symmetric form of P - K h P.
+        // P - K h P = P - (P h)(P h)^T / s: symmetric by construction.
         self.p -= k * ph.transpose();
-        self.p = (self.p + self.p.transpose()) * nalgebra::convert::<f64, T>(0.5);
-        let turn = self.x[2] - before;
+    }
+
+    /// After a tick's updates: the heading's unit vector turned by the updates' correction of
+    /// the angle, and the covariance symmetrised against rounding.
+    fn settle(&mut self) {
+        let turn = wrap_angle(self.x[2] - self.heading.angle());
         if turn.abs() > T::zero() {
             self.heading.turn(turn);
-            self.x[2] = self.heading.angle();
         }
+        self.x[2] = self.heading.angle();
+        self.p = (self.p + self.p.transpose()) * nalgebra::convert::<f64, T>(0.5);
     }
 }

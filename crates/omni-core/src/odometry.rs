@@ -117,7 +117,7 @@ impl<T: Real> Heading<T> {
 
     /// Turns by `delta` rad, given its coefficients `(a, b) = se2_coefficients(delta)`, so
     /// that `sin delta = a delta` and `cos delta = 1 - b delta`.
-    fn turn_with(&mut self, delta: T, (a, b): (T, T)) {
+    pub(crate) fn turn_with(&mut self, delta: T, (a, b): (T, T)) {
         let (s, c) = (a * delta, T::one() - b * delta);
         let (cos, sin) = (self.cos * c - self.sin * s, self.sin * c + self.cos * s);
         // One Newton step towards unit length: 1/sqrt(k) ~ (3 - k)/2 for k near 1.

@@ -19,8 +19,12 @@ pub struct Row<'a> {
     pub truth_before: Twist<f64>,
     /// The controller's estimate.
     pub estimate: Twist<f64>,
-    /// The controller's pose (odometry): x, y (m), heading (rad).
+    /// The firmware's pose estimate (its estimator, else its odometry): x, y (m), heading (rad).
     pub estimated_pose: (f64, f64, f64),
+    /// Its standard deviations (NaN without the estimator).
+    pub estimate_std: (f64, f64, f64),
+    /// The controller's own odometry: x, y (m), heading (rad).
+    pub odometry_pose: (f64, f64, f64),
     /// A pose-sensor frame delivered this tick: x, y (m), heading (rad), or NaN.
     pub pose_fix: (f64, f64, f64),
     /// The gyro's reading, rad/s (NaN without a gyro).
@@ -110,7 +114,7 @@ impl Log {
 
     /// Visits every (name, value) of a row, in column order.
     fn fields(r: &Row, mut f: impl FnMut(&dyn Fn() -> String, f64)) {
-        let scalars: [(&str, f64); 30] = [
+        let scalars: [(&str, f64); 36] = [
             ("t", r.t),
             ("x", r.position.x),
             ("y", r.position.y),
@@ -124,6 +128,12 @@ impl Log {
             ("est_x", r.estimated_pose.0),
             ("est_y", r.estimated_pose.1),
             ("est_heading", r.estimated_pose.2),
+            ("est_std_x", r.estimate_std.0),
+            ("est_std_y", r.estimate_std.1),
+            ("est_std_heading", r.estimate_std.2),
+            ("odo_x", r.odometry_pose.0),
+            ("odo_y", r.odometry_pose.1),
+            ("odo_heading", r.odometry_pose.2),
             ("pose_meas_x", r.pose_fix.0),
             ("pose_meas_y", r.pose_fix.1),
             ("pose_meas_heading", r.pose_fix.2),

@@ -6,6 +6,8 @@
 use std::collections::VecDeque;
 
 use nalgebra::{SVector, Vector2};
+use omni_core::estimation::{EstimatorConfig, PoseEstimator, PoseFix};
+use omni_core::odometry::Pose;
 use omni_core::odometry::{Heading, field_to_body, se2_displacement};
 use omni_core::{Command, Controller, Frame, Measurements, Twist};
 use rand::{RngExt, SeedableRng};
@@ -86,6 +88,17 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
     let motor = model.config.motors[0];
     let threshold = model.config.slip.threshold;
     let mut controller = Controller::new(model.robot.clone(), model.config).map_err(SimError::core("controller"))?;
+    let mut estimator = if s.sensors.estimator.enabled {
+        Some(
+            PoseEstimator::<f64, N>::new(model.robot.layout(), EstimatorConfig::default(), Pose::default(), 1e-3, 1e-3)
+                .map_err(SimError::core("sensors.estimator"))?,
+        )
+    } else {
+        None
+    };
+    let pose_std = (s.sensors.pose.noise_m.max(1e-4), s.sensors.pose.noise_deg.to_radians().max(1e-4));
+    // Plain wheel odometry (D+ m, exact SE(2)), logged beside the estimate for comparison.
+    let mut odometry = omni_core::Odometry::new(Pose::default(), 0.0);
     let mut plant = Plant::new(model.plant);
     let h = s.sim.step;
     let dt = 1.0 / s.controller.rate_hz;
@@ -168,6 +181,27 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
             cmd = source.at(t, seen.as_ref());
         }
         let out = controller.step(fresh.then_some(cmd), &Measurements { wheel_speeds: sample, gyro_rate }, dt);
+        if sample.iter().all(|v| v.is_finite()) {
+            odometry.update(&controller.robot().layout().twist(&sample), dt, None);
+        }
+        // The firmware's estimator beside the controller (as a firmware would run it), its
+        // pose taken by the controller for field-relative commands.
+        if let Some(est) = &mut estimator {
+            let residual =
+                if s.sensors.estimator.slip_weighting { *controller.slip_residual() } else { SVector::zeros() };
+            est.update(&sample, &residual, gyro_rate, dt);
+            if let (Some(f), true) = (fix, s.sensors.estimator.pose_fixes) {
+                let pose = Pose { x: f.x, y: f.y, heading: f.heading };
+                est.fuse_pose(&PoseFix {
+                    pose,
+                    age: t - f.captured,
+                    position_std: pose_std.0,
+                    heading_std: pose_std.1,
+                });
+            }
+            let e = est.estimate();
+            controller.set_pose_estimate(e.pose.x, e.pose.y, est.heading());
+        }
 
         // The plant between two ticks: the previous output until the new one is computed.
         let truth_before = plant.body_twist();
@@ -197,7 +231,15 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
                 let ap = plant.position - a;
                 if ab.norm() > 1e-9 { (ab.x * ap.y - ab.y * ap.x).abs() / ab.norm() } else { ap.norm() }
             });
-            let pose = out.status.pose;
+            let odometry = odometry.pose();
+            let (pose, std) = match &estimator {
+                Some(est) => {
+                    let e = est.estimate();
+                    let c = e.pose_covariance;
+                    (e.pose, (c[(0, 0)].sqrt(), c[(1, 1)].sqrt(), c[(2, 2)].sqrt()))
+                }
+                None => (out.status.pose, (f64::NAN, f64::NAN, f64::NAN)),
+            };
             let motor_ok: [f64; N] = wf.motor_failed.map(|f| if f { 0.0 } else { 1.0 });
             let healthy: [f64; N] = controller.healthy().map(|h| if h { 1.0 } else { 0.0 });
             log.push(crate::log::Row {
@@ -208,6 +250,8 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
                 truth_before,
                 estimate: out.status.estimate,
                 estimated_pose: (pose.x, pose.y, pose.heading),
+                estimate_std: std,
+                odometry_pose: (odometry.x, odometry.y, odometry.heading),
                 pose_fix: fix.map_or((f64::NAN, f64::NAN, f64::NAN), |f| (f.x, f.y, f.heading)),
                 gyro: gyro_rate.unwrap_or(f64::NAN),
                 reference: out.status.reference,

@@ -436,6 +436,27 @@ pub struct SensorsSpec {
     /// An external pose sensor (the league's overhead vision), read by the off-board
     /// software that sends the commands (the waypoint follower).
     pub pose: PoseSpec,
+    /// The firmware's pose estimator (omni-core's `PoseEstimator`), fusing the encoders, the
+    /// gyro and the pose sensor's frames (sent to the robot with their age).
+    pub estimator: EstimatorSpec,
+}
+
+/// The firmware's pose estimator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorSpec {
+    /// Whether the firmware runs it (else its pose is plain odometry).
+    pub enabled: bool,
+    /// Whether the pose sensor's frames reach the robot (by radio, with their age).
+    pub pose_fixes: bool,
+    /// Whether each wheel is weighed by the slip it explains (off: the plain projection).
+    pub slip_weighting: bool,
+}
+
+impl Default for EstimatorSpec {
+    fn default() -> Self {
+        Self { enabled: true, pose_fixes: true, slip_weighting: true }
+    }
 }
 
 /// A MEMS rate gyro. Defaults: 0.1 deg/s white noise per sample (a BMI088-class gyro at

@@ -373,5 +373,5 @@ fn tracking_depends_on_the_pose_sensor() {
     eprintln!("cross-track RMS by pose noise 0/20/50/100 mm: {by_noise:.4?}; by latency 0/0.2/0.3 s: {by_latency:.4?}");
     assert!(by_noise.windows(2).all(|w| w[1] > w[0]), "{by_noise:?}");
     assert!(by_latency.windows(2).all(|w| w[1] > w[0]), "{by_latency:?}");
-    assert!(by_noise[3] > 2.0 * by_noise[0] && by_latency[2] > 2.0 * by_latency[0]);
+    assert!(by_noise[3] > 1.5 * by_noise[0] && by_latency[2] > 2.0 * by_latency[0]);
 }
