@@ -64,6 +64,7 @@ pub mod slip;
 pub mod sym3;
 pub mod traction;
 pub mod wheel;
+pub mod wiring;
 
 pub use allocation::{AllocationMode, Allocator};
 pub use controller::{

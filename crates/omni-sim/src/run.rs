@@ -79,6 +79,56 @@ fn integrate<const N: usize>(
     }
 }
 
+/// The robot's wiring: for each firmware channel, the wheel its motor drives and the wheel its
+/// encoder reads, with their signs (+1 as configured, -1 inverted).
+struct Harness<const N: usize> {
+    motor: [(usize, f64); N],
+    encoder: [(usize, f64); N],
+}
+
+impl<const N: usize> Harness<N> {
+    fn new(w: &crate::scenario::WiringSpec) -> Result<Self, SimError> {
+        let mut h = Self { motor: core::array::from_fn(|k| (k, 1.0)), encoder: core::array::from_fn(|k| (k, 1.0)) };
+        let check = |k: usize, field: &str| {
+            if k < N {
+                Ok(k)
+            } else {
+                Err(SimError::invalid(field, format!("wheel {k} does not exist (0..{})", N - 1)))
+            }
+        };
+        if let Some([i, j]) = w.swapped_wheels {
+            let (i, j) = (check(i, "robot.wiring.swapped_wheels")?, check(j, "robot.wiring.swapped_wheels")?);
+            h.motor.swap(i, j);
+            h.encoder.swap(i, j);
+        }
+        if let Some([i, j]) = w.swapped_motors {
+            let (i, j) = (check(i, "robot.wiring.swapped_motors")?, check(j, "robot.wiring.swapped_motors")?);
+            h.motor.swap(i, j);
+        }
+        for &k in &w.inverted_motors {
+            h.motor[check(k, "robot.wiring.inverted_motors")?].1 *= -1.0;
+        }
+        for &k in &w.inverted_encoders {
+            h.encoder[check(k, "robot.wiring.inverted_encoders")?].1 *= -1.0;
+        }
+        Ok(h)
+    }
+
+    /// The plant's duty cycles for the firmware's.
+    fn to_plant(&self, duty: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut out = SVector::zeros();
+        for (k, (wheel, sign)) in self.motor.iter().enumerate() {
+            out[*wheel] = duty[k] * sign;
+        }
+        out
+    }
+
+    /// The firmware's encoder channels from the wheels' speeds.
+    fn to_firmware(&self, speeds: &SVector<f64, N>) -> SVector<f64, N> {
+        SVector::from_fn(|k, _| speeds[self.encoder[k].0] * self.encoder[k].1)
+    }
+}
+
 fn active(f: &FaultSpec, kind: FaultKind, t: f64) -> bool {
     f.kind == kind && t >= f.start && f.end.is_none_or(|e| t < e)
 }
@@ -99,6 +149,19 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
     let pose_std = (s.sensors.pose.noise_m.max(1e-4), s.sensors.pose.noise_deg.to_radians().max(1e-4));
     // Plain wheel odometry (D+ m, exact SE(2)), logged beside the estimate for comparison.
     let mut odometry = omni_core::Odometry::new(Pose::default(), 0.0);
+    let harness = Harness::<N>::new(&s.robot.wiring)?;
+    let voltage_models = model.config.motors.map(|m| m.voltage_model());
+    let mut self_test = if s.command.self_test {
+        let cfg = omni_core::wiring::WiringTestConfig::for_robot(
+            &model.robot,
+            &voltage_models,
+            &model.config.traction_limits,
+        );
+        Some(omni_core::wiring::WiringTest::new(cfg).map_err(SimError::core("command.self_test"))?)
+    } else {
+        None
+    };
+    let mut wiring_report = None;
     let mut plant = Plant::new(model.plant);
     let h = s.sim.step;
     let dt = 1.0 / s.controller.rate_hz;
@@ -150,12 +213,13 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         } else {
             plant.encoder_ticks()
         };
-        let mut sample = SVector::<f64, N>::zeros();
+        let mut wheel_sample = SVector::<f64, N>::zeros();
         for k in 0..N {
             let delta = (now[k] - last_ticks[k]).clamp(i32::MIN as i64, i32::MAX as i64) as i32;
-            sample[k] = motor.wheel_speed_from_ticks(delta, dt);
+            wheel_sample[k] = motor.wheel_speed_from_ticks(delta, dt);
         }
         last_ticks = now;
+        let mut sample = harness.to_firmware(&wheel_sample);
         for f in &s.faults {
             if active(f, FaultKind::EncoderNoise, t) {
                 let n = f.ticks as i32;
@@ -175,12 +239,30 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
             seen = fix;
         }
 
+        // The wiring self-test first, when asked for: it drives the motors itself.
+        let testing = self_test.as_ref().is_some_and(|w| !w.is_done());
+        let test_volts = match &mut self_test {
+            Some(w) if testing => {
+                let pose = seen.map(|f| (f.x, f.y, f.heading));
+                let v = w.step(&sample, gyro_rate, pose, dt);
+                if w.is_done() {
+                    wiring_report = w.report(controller.robot(), &voltage_models);
+                }
+                Some(v)
+            }
+            _ => None,
+        };
         // Command (at the radio rate) and the control step.
         let fresh = tick % command_every == 0;
         if fresh {
             cmd = source.at(t, seen.as_ref());
         }
-        let out = controller.step(fresh.then_some(cmd), &Measurements { wheel_speeds: sample, gyro_rate }, dt);
+        let measurements = Measurements { wheel_speeds: sample, gyro_rate };
+        let out = if testing {
+            controller.step(None, &measurements, dt)
+        } else {
+            controller.step(fresh.then_some(cmd), &measurements, dt)
+        };
         if sample.iter().all(|v| v.is_finite()) {
             odometry.update(&controller.robot().layout().twist(&sample), dt, None);
         }
@@ -206,9 +288,12 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         // The plant between two ticks: the previous output until the new one is computed.
         let truth_before = plant.body_twist();
         rec.max_slip.fill(0.0);
-        integrate(&mut plant, &Input::Duty(duty), &wf, latency, h, &mut rec);
-        duty.copy_from(&out.duty);
-        integrate(&mut plant, &Input::Duty(duty), &wf, dt - latency, h, &mut rec);
+        integrate(&mut plant, &Input::Duty(harness.to_plant(&duty)), &wf, latency, h, &mut rec);
+        match test_volts {
+            Some(v) => duty.copy_from(&(v / motor.supply_voltage)),
+            None => duty.copy_from(&out.duty),
+        }
+        integrate(&mut plant, &Input::Duty(harness.to_plant(&duty)), &wf, dt - latency, h, &mut rec);
 
         // The pose that following the commanded twist exactly would give.
         let body_cmd = match cmd.frame {
@@ -298,6 +383,10 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         }
     }
     progress(1.0);
-    let summary = summarize(s, &log, &plant);
+    let mut summary = summarize(s, &log, &plant);
+    if let Some(r) = wiring_report {
+        summary.wiring = Some(format!("{:?} (runner-up {:?}, misfit {:.3})", r.verdict, r.runner_up, r.misfit));
+        summary.wiring_margin = Some(r.margin);
+    }
     Ok(RunResult { log, summary })
 }

@@ -130,6 +130,22 @@ pub struct RobotSpec {
     pub wheel_inertia: f64,
     /// How the robot as built differs from what its firmware assumes.
     pub mismatch: MismatchSpec,
+    /// How the robot is wired (mistakes the wiring self-test should find).
+    pub wiring: WiringSpec,
+}
+
+/// Wiring mistakes: the firmware's channel `k` is meant for wheel `k`.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WiringSpec {
+    /// Two wheels whose motor and encoder channels are both swapped.
+    pub swapped_wheels: Option<[usize; 2]>,
+    /// Two wheels whose motor cables are swapped (encoders as they should be).
+    pub swapped_motors: Option<[usize; 2]>,
+    /// Wheels whose motor turns backwards for a positive voltage.
+    pub inverted_motors: Vec<usize>,
+    /// Wheels whose encoder counts backwards.
+    pub inverted_encoders: Vec<usize>,
 }
 
 impl Default for RobotSpec {
@@ -143,6 +159,7 @@ impl Default for RobotSpec {
             wheel_radius: p::WHEEL_RADIUS,
             wheel_inertia: p::WHEEL_INERTIA,
             mismatch: MismatchSpec::default(),
+            wiring: WiringSpec::default(),
         }
     }
 }
@@ -378,11 +395,21 @@ pub struct CommandSpec {
     pub turn_rate: f64,
     /// Distance at which a waypoint counts as reached, m.
     pub tolerance: f64,
+    /// Run the firmware's wiring self-test (omni-core's `WiringTest`) first: the summary
+    /// reports its verdict.
+    pub self_test: bool,
 }
 
 impl Default for CommandSpec {
     fn default() -> Self {
-        Self { segments: Vec::new(), waypoints: Vec::new(), speed: 1.0, turn_rate: 3.0, tolerance: 0.05 }
+        Self {
+            segments: Vec::new(),
+            waypoints: Vec::new(),
+            speed: 1.0,
+            turn_rate: 3.0,
+            tolerance: 0.05,
+            self_test: false,
+        }
     }
 }
 

@@ -76,6 +76,10 @@ pub struct Summary {
     pub energy_balance_error_j: f64,
     /// Newton iterations per plant step, the largest.
     pub solver_iterations_max: usize,
+    /// The wiring self-test's verdict (`Consistent`, `InvertedMotor(2)`, ...), when it ran.
+    pub wiring: Option<String>,
+    /// How sure it is: the runner-up's misfit over the verdict's (above 3 is clear).
+    pub wiring_margin: Option<f64>,
     /// Simulated seconds per wall-clock second (set by the caller that timed the run).
     pub sim_seconds_per_wall_second: Option<f64>,
 }
@@ -190,6 +194,8 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         motor_failure_detected_after_ms,
         energy_balance_error_j,
         solver_iterations_max: iterations,
+        wiring: None,
+        wiring_margin: None,
         sim_seconds_per_wall_second: None,
     }
 }
@@ -243,6 +249,9 @@ impl Summary {
             ),
             ("energy balance".into(), format!("error {:.1e} J", self.energy_balance_error_j)),
         ];
+        if let (Some(w), Some(m)) = (&self.wiring, self.wiring_margin) {
+            rows.push(("wiring self-test".into(), format!("{w} (margin {m:.1})")));
+        }
         if let Some(speed) = self.sim_seconds_per_wall_second {
             rows.push(("speed".into(), format!("{speed:.0} simulated seconds per wall-clock second")));
         }
