@@ -45,6 +45,7 @@
 extern crate std;
 
 pub mod allocation;
+pub mod calibration;
 mod capability;
 pub mod controller;
 pub mod dynamics;

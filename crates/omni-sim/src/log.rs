@@ -27,6 +27,8 @@ pub struct Row<'a> {
     pub odometry_pose: (f64, f64, f64),
     /// A pose-sensor frame delivered this tick: x, y (m), heading (rad), or NaN.
     pub pose_fix: (f64, f64, f64),
+    /// Its age when delivered (s), or NaN.
+    pub pose_fix_age: f64,
     /// The gyro's reading, rad/s (NaN without a gyro).
     pub gyro: f64,
     /// The controller's limited reference.
@@ -114,7 +116,7 @@ impl Log {
 
     /// Visits every (name, value) of a row, in column order.
     fn fields(r: &Row, mut f: impl FnMut(&dyn Fn() -> String, f64)) {
-        let scalars: [(&str, f64); 36] = [
+        let scalars: [(&str, f64); 37] = [
             ("t", r.t),
             ("x", r.position.x),
             ("y", r.position.y),
@@ -137,6 +139,7 @@ impl Log {
             ("pose_meas_x", r.pose_fix.0),
             ("pose_meas_y", r.pose_fix.1),
             ("pose_meas_heading", r.pose_fix.2),
+            ("pose_meas_age", r.pose_fix_age),
             ("gyro", r.gyro),
             ("ref_vx", r.reference.vx),
             ("ref_vy", r.reference.vy),

@@ -338,6 +338,7 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
                 estimate_std: std,
                 odometry_pose: (odometry.x, odometry.y, odometry.heading),
                 pose_fix: fix.map_or((f64::NAN, f64::NAN, f64::NAN), |f| (f.x, f.y, f.heading)),
+                pose_fix_age: fix.map_or(f64::NAN, |f| t - f.captured),
                 gyro: gyro_rate.unwrap_or(f64::NAN),
                 reference: out.status.reference,
                 command: cmd_body,
