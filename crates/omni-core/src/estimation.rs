@@ -66,13 +66,23 @@ pub struct EstimatorConfig<T> {
     pub slide_threshold: T,
     /// The factor on the wheels' variance while the robot slides as a whole.
     pub slide_derate: T,
+    /// A pose fix whose position innovation's normalised square exceeds this (chi-square, two
+    /// degrees of freedom) widens the pose's covariance to match it first.
+    pub fix_gate: T,
+    /// The wheels' systematic error (radius and angle tolerances, worn treads) as a relative
+    /// error of the odometry times the square root of how long it persists, sqrt(s): the
+    /// pose's variance grows by `odometry_drift^2 |v|^2` per second at speed `|v|`. A
+    /// wheel sample's noise averages out over many samples; this does not, and without it
+    /// the filter trusts 1000 biased samples a second over the pose sensor.
+    pub odometry_drift: T,
 }
 
 impl<T: Real> Default for EstimatorConfig<T> {
     /// For the default robot: 5 mm/s plus 1 % per wheel, slip gain 3, gyro 0.1 deg/s with a
     /// bias walk of 0.005 deg/s per sqrt(s) and 0.5 deg/s initially, 20 m/s^2 and 300 rad/s^2
     /// of unknown acceleration (the controller changes the twist fast), slide at 4 sigma,
-    /// wheels then 100 times less trusted.
+    /// wheels then 100 times less trusted, pose fixes beyond the 99 % chi-square gate (9.21)
+    /// widening the covariance, and an odometry drift of 2 % persisting 0.25 s (0.01).
     fn default() -> Self {
         let c = |x: f64| nalgebra::convert::<f64, T>(x);
         Self {
@@ -86,6 +96,8 @@ impl<T: Real> Default for EstimatorConfig<T> {
             angular_acceleration: c(300.0),
             slide_threshold: c(4.0),
             slide_derate: c(100.0),
+            fix_gate: c(9.21),
+            odometry_drift: c(0.01),
         }
     }
 }
@@ -103,6 +115,8 @@ impl<T: Real> EstimatorConfig<T> {
         positive(self.angular_acceleration, "estimator.angular_acceleration")?;
         positive(self.slide_threshold, "estimator.slide_threshold")?;
         in_range(self.slide_derate, "estimator.slide_derate", 1.0, f64::INFINITY)?;
+        positive(self.fix_gate, "estimator.fix_gate")?;
+        in_range(self.odometry_drift, "estimator.odometry_drift", 0.0, f64::INFINITY)?;
         Ok(())
     }
 }
@@ -455,6 +469,11 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let qa = cfg.acceleration * cfg.acceleration * dt * dt;
         let qw = cfg.angular_acceleration * cfg.angular_acceleration * dt * dt;
         let qb = cfg.gyro_bias_walk * cfg.gyro_bias_walk * dt;
+        // The wheels' systematic error (radii, angles) moves the pose by a share of the
+        // distance that no number of wheel samples averages out.
+        let qd = cfg.odometry_drift * cfg.odometry_drift * (vx * vx + vy * vy) * dt;
+        self.p[(0, 0)] += qd;
+        self.p[(1, 1)] += qd;
         self.p[(3, 3)] += qa;
         self.p[(4, 4)] += qa;
         self.p[(5, 5)] += qw;
@@ -464,6 +483,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     /// The pose fix as three scalar updates (heading innovation wrapped).
     fn apply_fix(&mut self, fix: &PoseFix<T>) {
         let (sp, sh) = (fix.position_std * fix.position_std, fix.heading_std * fix.heading_std);
+        self.inflate_for(fix, sp);
         for (k, z, r) in [(0usize, fix.pose.x, sp), (1, fix.pose.y, sp), (2, fix.pose.heading, sh)] {
             let mut h = SVector::<T, S>::zeros();
             h[k] = T::one();
@@ -471,6 +491,35 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             self.scalar_update(&h, innovation, r);
         }
         self.settle();
+    }
+
+    /// Covariance matching: a fix whose position innovation is improbable under the
+    /// filter's covariance (its normalised square beyond the gate) shows that the wheels have
+    /// misled it more than it believed (slip that the residual cannot see: every wheel of a
+    /// four-wheel robot spinning together). The pose's standard deviations are scaled by
+    /// `sqrt(nis / gate)` (and its correlations with the twist and bias kept: `P' = D P D`),
+    /// so that the fix is taken as far as the evidence says.
+    fn inflate_for(&mut self, fix: &PoseFix<T>, sp: T) {
+        let gate = self.config.fix_gate;
+        let (a, b, d) = (self.p[(0, 0)] + sp, self.p[(0, 1)], self.p[(1, 1)] + sp);
+        let det = a * d - b * b;
+        if det <= T::zero() || !det.is_finite() {
+            return;
+        }
+        let (ex, ey) = (fix.pose.x - self.x[0], fix.pose.y - self.x[1]);
+        let nis = (d * ex * ex - (b + b) * ex * ey + a * ey * ey) / det;
+        if nis <= gate || !nis.is_finite() {
+            return;
+        }
+        let f = crate::real::sqrt(nis / gate);
+        let mut scale = SVector::<T, S>::repeat(T::one());
+        scale[0] = f;
+        scale[1] = f;
+        for i in 0..S {
+            for j in 0..S {
+                self.p[(i, j)] = self.p[(i, j)] * scale[i] * scale[j];
+            }
+        }
     }
 
     /// A scalar Kalman update with measurement row `h` (nonzero in `rows` only), innovation

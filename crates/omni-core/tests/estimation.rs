@@ -40,7 +40,14 @@ impl Truth {
 
 /// NEES of the pose (x, y, heading) of one run at its end.
 fn nees_of_one_run(seed: u64) -> f64 {
-    let cfg = EstimatorConfig::<f64> { acceleration: 2.0, angular_acceleration: 20.0, ..EstimatorConfig::default() };
+    // The truth has no systematic wheel error, so neither has the filter's model (the
+    // odometry drift is for real wheels; with it the filter is conservative here).
+    let cfg = EstimatorConfig::<f64> {
+        acceleration: 2.0,
+        angular_acceleration: 20.0,
+        odometry_drift: 0.0,
+        ..EstimatorConfig::default()
+    };
     let l = layout();
     let mut rng = Pcg64::seed_from_u64(seed);
     let mut est = PoseEstimator::<f64, 4>::new(&l, cfg, Pose::default(), 0.01, 0.01).unwrap();
@@ -174,6 +181,30 @@ fn a_slipping_wheel_stops_corrupting_the_pose() {
         "pose error after 1 s with one of six wheels slipping: weighted {weighted:.4} m, unweighted {plain:.4} m"
     );
     assert!(weighted < 0.25 * plain, "{weighted} vs {plain}");
+}
+
+/// Every wheel of a four-wheel robot spinning as if it drove 1 m/s while it stands still:
+/// the wheel speeds are consistent with a rigid motion, so the residual cannot see it. The
+/// first pose fix after 0.3 s is 0.3 m from the estimate, improbable under its covariance:
+/// covariance matching takes it fully (within 2 mm, the fix's noise), where the fixed
+/// covariance leaves 3 cm.
+#[test]
+fn an_improbable_pose_fix_is_taken_as_far_as_the_evidence_says() {
+    let l = layout();
+    let run = |gate: f64| {
+        let cfg = EstimatorConfig::<f64> { fix_gate: gate, ..EstimatorConfig::default() };
+        let mut est = PoseEstimator::<f64, 4>::new(&l, cfg, Pose::default(), 0.002, 0.01).unwrap();
+        let m = l.wheel_speeds(&Twist::new(1.0, 0.0, 0.0));
+        for _ in 0..300 {
+            est.update(&m, &SVector::zeros(), Some(0.0), 1e-3);
+        }
+        est.fuse_pose(&PoseFix { pose: Pose::default(), age: 0.0, position_std: 0.002, heading_std: 0.01 });
+        est.estimate().pose.x.abs()
+    };
+    let (matched, fixed) = (run(9.21), run(1e30));
+    eprintln!("after the fix: {matched:.4} m with covariance matching, {fixed:.4} m without");
+    assert!(matched < 0.002, "{matched}");
+    assert!(fixed > 10.0 * matched && fixed > 0.02, "without matching the filter keeps trusting the wheels: {fixed}");
 }
 
 proptest! {
