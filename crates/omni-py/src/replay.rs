@@ -6,26 +6,29 @@ use omni_sim::Scenario;
 use omni_sim::report::{Geometry, NamedColumns, RunData};
 use pyo3::prelude::*;
 
-use crate::error;
+use crate::errors::{Error, Result, guard};
+use crate::sim::parse_json;
 
 /// The log's columns, the scenario and the robot's geometry, checked.
 fn inputs(
-    py: Python<'_>,
     names: Vec<String>,
     columns: Vec<PyReadonlyArray1<'_, f64>>,
     scenario: &str,
-) -> PyResult<(NamedColumns, Scenario, Geometry)> {
+) -> Result<(NamedColumns, Scenario, Geometry)> {
     if names.len() != columns.len() {
-        return Err(error(py, "ShapeError", format!("{} column names for {} columns", names.len(), columns.len())));
+        return Err(Error::Shape(format!("{} column names for {} columns", names.len(), columns.len())));
     }
     let mut cols = NamedColumns::new();
     for (name, c) in names.iter().zip(columns) {
-        cols.push(name, c.as_array().to_vec()).map_err(|e| error(py, "ShapeError", format!("log: {e}")))?;
+        cols.push(name, c.as_array().to_vec()).map_err(|e| Error::Shape(format!("log: {e}")))?;
     }
-    let s: Scenario =
-        serde_json::from_str(scenario).map_err(|e| error(py, "ScenarioError", format!("scenario: {e}")))?;
-    let g = Geometry::from_scenario(&s).map_err(|e| error(py, "ScenarioError", e))?;
+    let s: Scenario = parse_json(scenario, Some("scenario"))?;
+    let g = Geometry::from_scenario(&s).map_err(Error::Scenario)?;
     Ok((cols, s, g))
+}
+
+fn write_error(path: &str) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |source| Error::Output { path: path.to_string(), source }
 }
 
 /// Writes the replay page of a run: the log as column names and float64 columns, the
@@ -39,11 +42,13 @@ fn write_report(
     summary: &str,
     scenario: &str,
 ) -> PyResult<()> {
-    let (cols, s, g) = inputs(py, names, columns, scenario)?;
-    let page = py
-        .detach(|| omni_sim::report::html(&RunData { columns: &cols, summary, scenario: &s, geometry: &g }))
-        .map_err(|e| error(py, "OmniError", e))?;
-    std::fs::write(path, page).map_err(PyErr::from)
+    Ok(guard(|| {
+        let (cols, s, g) = inputs(names, columns, scenario)?;
+        let page = py
+            .detach(|| omni_sim::report::html(&RunData { columns: &cols, summary, scenario: &s, geometry: &g }))
+            .map_err(Error::Shape)?;
+        std::fs::write(path, page).map_err(write_error(path))
+    })?)
 }
 
 /// Writes a run as an MCAP file (arguments as `write_report`).
@@ -56,15 +61,17 @@ fn write_mcap(
     summary: &str,
     scenario: &str,
 ) -> PyResult<()> {
-    let (cols, s, g) = inputs(py, names, columns, scenario)?;
-    let file = std::fs::File::create(path).map_err(PyErr::from)?;
-    let out = py
-        .detach(|| {
-            let run = RunData { columns: &cols, summary, scenario: &s, geometry: &g };
-            omni_sim::mcap_export::write_mcap_to(std::io::BufWriter::new(file), &run)
-        })
-        .map_err(|e| error(py, "OmniError", e))?;
-    out.into_inner().map(drop).map_err(|e| PyErr::from(e.into_error()))
+    Ok(guard(|| {
+        let (cols, s, g) = inputs(names, columns, scenario)?;
+        let file = std::fs::File::create(path).map_err(write_error(path))?;
+        let out = py
+            .detach(|| {
+                let run = RunData { columns: &cols, summary, scenario: &s, geometry: &g };
+                omni_sim::mcap_export::write_mcap_to(std::io::BufWriter::new(file), &run)
+            })
+            .map_err(Error::Shape)?;
+        out.into_inner().map(drop).map_err(|e| write_error(path)(e.into_error()))
+    })?)
 }
 
 /// Adds the functions to the module.

@@ -1,10 +1,12 @@
 """omnidrive: analysis, simulation and plots for robots with omnidirectional wheels.
 
 The Python face of omni-core (coupling matrices, pseudoinverses, slip check, capability
-analysis, the firmware controller) and omni-sim (the planar simulator). Frames: x forward,
-y left, counter-clockwise positive; twists (vx, vy, omega) in m/s and rad/s; wheel speeds
-are rim speeds in m/s; angles in radians. Every per-sample function takes one sample or a
-batch (``(k, 3)`` twists, ``(k, n)`` wheel speeds) and returns the matching shape.
+analysis, odometry, the firmware controller) and omni-sim (the planar simulator). Frames:
+x forward, y left, counter-clockwise positive; twists (vx, vy, omega) in m/s and rad/s;
+wheel speeds are rim speeds in m/s; angles in radians; wheels numbered from 0. Every
+per-sample function takes one sample or a batch (``(k, 3)`` twists, ``(k, n)`` wheel
+speeds) of any real array-like and returns the matching shape. Every error is an
+:class:`OmniError` (bad values also ``ValueError``).
 
 >>> import numpy as np, omnidrive
 >>> robot = omnidrive.Layout.symmetric4(np.radians(30), robot_radius=0.08)
@@ -12,33 +14,61 @@ batch (``(k, 3)`` twists, ``(k, n)`` wheel speeds) and returns the matching shap
 array([ 0.866, -0.866, -0.866,  0.866])
 """
 
-from ._layout import Layout, Robot
+from ._core import Controller, Layout, Odometry, Robot, StepResult, integrate_odometry
+from ._core import __version__ as __version__
+from ._faults import Faults
 from ._sim import (
-    Controller,
+    Scenario,
     SimResult,
     apply_overrides,
     default_scenario,
     fig10,
     load_scenario,
+    scenario_for,
     simulate,
     simulate_batch,
 )
-from .errors import LayoutError, OmniError, ScenarioError, ShapeError
+from ._units import rim_speed, wheel_angular_speed
+from .errors import (
+    ControllerError,
+    InternalError,
+    LayoutError,
+    NumericOverflowError,
+    OmniError,
+    OutputError,
+    ParamsNotFoundError,
+    ScenarioError,
+    ScenarioNotFoundError,
+    ShapeError,
+)
 
 __all__ = [
     "Controller",
+    "ControllerError",
+    "Faults",
+    "InternalError",
     "Layout",
     "LayoutError",
+    "NumericOverflowError",
+    "Odometry",
     "OmniError",
+    "OutputError",
+    "ParamsNotFoundError",
     "Robot",
+    "Scenario",
     "ScenarioError",
+    "ScenarioNotFoundError",
     "ShapeError",
     "SimResult",
+    "StepResult",
     "apply_overrides",
     "default_scenario",
     "fig10",
+    "integrate_odometry",
     "load_scenario",
+    "rim_speed",
+    "scenario_for",
     "simulate",
     "simulate_batch",
+    "wheel_angular_speed",
 ]
-__version__ = "0.1.0"

@@ -1,5 +1,5 @@
-"""``python -m omnidrive figures --out DIR`` and ``python -m omnidrive simulate [SCENARIO] --out DIR``
-(plots, ``summary.json`` and the replay page ``report.html``)."""
+"""The omnidrive command line: ``omnidrive figures``, ``omnidrive simulate``, ``omnidrive tables``
+(also ``python -m omnidrive ...``)."""
 
 from __future__ import annotations
 
@@ -8,37 +8,69 @@ import json
 import os
 import sys
 
-from . import _sim, plot
+from . import __version__, _sim
 from .errors import OmniError
+
+DESCRIPTION = "Analysis, simulation and plots for robots with omnidirectional wheels."
+
+
+def _parser() -> argparse.ArgumentParser:
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    parser = argparse.ArgumentParser(prog="omnidrive", description=DESCRIPTION, formatter_class=fmt)
+    parser.add_argument("--version", action="version", version=f"omnidrive {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    f = sub.add_parser("figures", help="write the paper's Fig. 4, 9 and 10 as PNG files (needs matplotlib)",
+                       description="Write the paper's Fig. 4, 9 and 10 as PNG files (needs matplotlib).",
+                       formatter_class=fmt)
+    f.add_argument("--out", default="omnidrive-figures", metavar="DIR", help="directory to write the figures to")
+    s = sub.add_parser("simulate", help="run a scenario, write its summary, plots and replay page",
+                       description="Run a scenario and write summary.json, report.html and, with matplotlib, "
+                       "its plots (path, wheel speeds, slip, forces). Nothing is written if the run fails.",
+                       formatter_class=fmt)
+    s.add_argument("scenario", nargs="?", default=None, help="TOML scenario file (default: the built-in demo)")
+    s.add_argument("--out", default="omnidrive-out", metavar="DIR", help="directory to write the results to")
+    s.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    sub.add_parser("tables", help="print the log columns, summary keys, fault bits and step fields as Markdown",
+                   description="Print the documentation tables as Markdown.", formatter_class=fmt)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omnidrive", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    f = sub.add_parser("figures", help="write the paper's Fig. 4, 9 and 10 as PNG")
-    f.add_argument("--out", default="omnidrive-figures")
-    s = sub.add_parser("simulate", help="run a scenario (default: the demo), write its plots, summary and report.html")
-    s.add_argument("scenario", nargs="?")
-    s.add_argument("--out", default="omnidrive-out")
-    args = parser.parse_args(argv)
+    args = _parser().parse_args(argv)
     try:
-        os.makedirs(args.out, exist_ok=True)
-        if args.command == "figures":
-            for name, make in (("fig4.png", plot.fig4), ("fig9.png", plot.fig9), ("fig10.png", plot.fig10)):
-                make(path=os.path.join(args.out, name))
-                print(os.path.join(args.out, name))
-        else:
-            result = _sim.simulate(args.scenario)
-            for k, v in result.summary.items():
-                print(f"{k:<28} {v}")
-            with open(os.path.join(args.out, "summary.json"), "w") as fh:
-                json.dump(result.summary, fh, indent=2)
-            for path in plot.run(result, args.out):
+        if args.command == "tables":
+            from .tables import markdown
+
+            print(markdown())
+        elif args.command == "figures":
+            from .plot import save_paper_figures
+
+            for path in save_paper_figures(args.out):
                 print(path)
+        else:
+            result = _sim.simulate(args.scenario)  # first: a failed run leaves no directory
+            for k, v in result.summary.items():
+                print(f"{k:<34} {v}")
+            os.makedirs(args.out, exist_ok=True)
+            summary = os.path.join(args.out, "summary.json")
+            with open(summary, "w") as fh:
+                json.dump(_sim._finite_or_none(result.summary), fh, indent=2)
+            print(summary)
             report = os.path.join(args.out, "report.html")
             result.to_html(report)
             print(report)
-    except OmniError as e:
+            if not args.no_plots:
+                try:
+                    from .plot import save_run
+
+                    for path in save_run(result, args.out):
+                        print(path)
+                except ImportError as e:
+                    print(f"omnidrive: plots skipped: {e}", file=sys.stderr)
+    except ImportError as e:
+        print(f"omnidrive: {e}", file=sys.stderr)
+        return 2
+    except (OmniError, OSError) as e:
         print(f"omnidrive: {e}", file=sys.stderr)
         return 1
     return 0

@@ -1,80 +1,225 @@
-"""Scenarios, simulation (one, or many in parallel) and omni-core's controller."""
+"""Scenarios, simulation (one, or many in parallel) and the bridge from analysis to simulation."""
 
 from __future__ import annotations
 
 import copy
+import html
 import itertools
 import json
+import math
 import os
-from concurrent.futures import Executor
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Protocol, Sequence, Union
 
 import numpy as np
 
 from . import _core
-from ._arrays import FloatArray
+from ._core import Layout, Robot
 from .errors import ScenarioError, ShapeError
+from .tables import summary_keys
 
+FloatArray = np.ndarray[Any, np.dtype[np.float64]]
+#: A scenario as a dict: the TOML file's tables as nested dicts (see ``scenarios/*.toml``).
 Scenario = dict[str, Any]
+#: What every function taking a scenario accepts: a TOML path, a dict, or None (the demo).
+ScenarioLike = Union[str, "os.PathLike[str]", Mapping[str, Any], None]
+
+#: Summary keys that measure the machine, not the run: left out of ``SimResult ==``.
+TIMING_KEYS = ("sim_seconds_per_wall_second",)
+
+
+class _Future(Protocol):
+    def result(self, timeout: float | None = None) -> Any: ...
+
+
+class Submitter(Protocol):
+    """Anything with ``submit(fn, *args)`` returning a future: a
+    ``concurrent.futures.Executor`` or a Dask distributed ``Client``."""
+
+    def submit(self, fn: Any, /, *args: Any) -> _Future: ...
 
 
 def default_scenario(demo: bool = True) -> Scenario:
-    """The built-in demo scenario (``demo=False``: the plain default robot and settings)."""
+    """The built-in demo scenario (``demo=False``: the plain default robot standing still),
+    with every key."""
     out: Scenario = json.loads(_core.default_scenario(demo))
     return out
 
 
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Reads a TOML scenario file (unknown keys are errors naming their line)."""
+    """Reads a TOML scenario file, with every key (unknown keys are errors naming their
+    line; a missing file is a :class:`~omnidrive.errors.ScenarioNotFoundError`, also a
+    ``FileNotFoundError``)."""
     out: Scenario = json.loads(_core.load_scenario(os.fspath(path)))
     return out
 
 
-def _resolve(scenario: str | os.PathLike[str] | Mapping[str, Any] | None) -> Scenario:
+def _normalize(scenario: Mapping[str, Any]) -> Scenario:
+    """Every key of a scenario dict, its defaults filled in (checked against the schema)."""
+    try:
+        text = json.dumps(dict(scenario), allow_nan=True)
+    except (TypeError, ValueError) as e:
+        raise ScenarioError(f"scenario: not representable as a scenario ({e})") from e
+    out: Scenario = json.loads(_core.normalize_scenario(text))
+    return out
+
+
+def _resolve(scenario: ScenarioLike) -> Scenario:
     if scenario is None:
         return default_scenario()
     if isinstance(scenario, Mapping):
-        return copy.deepcopy(dict(scenario))
+        return _normalize(scenario)
     if isinstance(scenario, (str, os.PathLike)):
         return load_scenario(scenario)
     raise ScenarioError(f"scenario: expected a TOML path, a dict or None, got {type(scenario).__name__}")
 
 
-def apply_overrides(scenario: Mapping[str, Any], overrides: Mapping[str, Any]) -> Scenario:
-    """A copy of ``scenario`` with dotted keys set, e.g. ``{"robot.mass": 3.0, "fault.0.start": 2.0}``."""
-    out = copy.deepcopy(dict(scenario))
+def _controller_scenario_json(scenario: ScenarioLike) -> str:
+    """The scenario of ``Controller(scenario)`` as JSON (None: the default robot)."""
+    return json.dumps(default_scenario(demo=False) if scenario is None else _resolve(scenario))
+
+
+def apply_overrides(scenario: ScenarioLike, overrides: Mapping[str, Any]) -> Scenario:
+    """A copy of ``scenario`` (with every key) with dotted keys set, e.g.
+    ``{"robot.mass": 3.0, "fault.0.start": 2.0}``; list items by their index. A key that
+    the scenario does not have is a :class:`~omnidrive.errors.ScenarioError` naming it."""
+    out = _resolve(scenario)
     for key, value in overrides.items():
+        if not isinstance(key, str) or not key:
+            raise ScenarioError(f"override {key!r}: expected a dotted key such as 'robot.mass'")
         node: Any = out
         parts = key.split(".")
-        for p in parts[:-1]:
-            node = node[int(p)] if isinstance(node, list) else node.setdefault(p, {})
-        last = parts[-1]
-        if isinstance(node, list):
-            node[int(last)] = value
-        else:
-            node[last] = value
-    return out
+        for depth, part in enumerate(parts):
+            where = ".".join(parts[:depth]) or "the scenario"
+            last = depth == len(parts) - 1
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ScenarioError(
+                        f"override {key!r}: {where} has {len(node)} entries (0 to {len(node) - 1}), no entry {part!r}"
+                    )
+                if last:
+                    node[int(part)] = copy.deepcopy(value)
+                else:
+                    node = node[int(part)]
+            elif isinstance(node, dict):
+                if part not in node:
+                    known = ", ".join(sorted(node))
+                    raise ScenarioError(f"override {key!r}: {where} has no key {part!r} (its keys: {known})")
+                if last:
+                    node[part] = copy.deepcopy(value)
+                else:
+                    node = node[part]
+            else:
+                raise ScenarioError(f"override {key!r}: {where} is a value ({node!r}), not a table")
+    return _normalize(out)
 
 
-@dataclass
+def _finite_or_none(value: Any) -> Any:
+    """``value`` with NaN and infinities as None (JSON has no NaN)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equality of summary values, NaN equal to NaN."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)
+
+
+@dataclass(eq=False)
 class SimResult:
-    """One run: every logged signal as a numpy array (one row per controller tick), the
-    summary numbers, and the scenario that ran. Pickles cleanly."""
+    """One run: every logged signal as a numpy array (one row per logged controller tick;
+    columns in :func:`omnidrive.tables.log_columns`, wheel ``k``'s ending in ``_k``), the
+    summary (keys in :func:`omnidrive.tables.summary_keys`; keys a newer simulator adds are
+    kept as they come) and the scenario that ran, with every key.
+
+    Results pickle and deep-copy; ``==`` compares every log column (NaN equal to NaN), the
+    summary (except ``sim_seconds_per_wall_second``, which measures the machine) and the
+    scenario.
+    """
 
     log: dict[str, FloatArray]
     summary: dict[str, Any]
     scenario: Scenario = field(repr=False)
 
+    @property
+    def n(self) -> int:
+        """Number of wheels."""
+        return int(self.summary.get("wheels") or sum(1 for k in self.log if k.startswith("rim_")))
+
     def wheel(self, prefix: str) -> FloatArray:
         """The per-wheel columns ``prefix_0 .. prefix_{n-1}`` as a (k, n) array."""
-        cols = [self.log[f"{prefix}_{k}"] for k in range(self.summary["wheels"])]
+        try:
+            cols = [self.log[f"{prefix}_{k}"] for k in range(self.n)]
+        except KeyError as e:
+            raise ShapeError(f"prefix: the log has no per-wheel columns {prefix}_0 ... ({e})") from e
         return np.stack(cols, axis=1)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SimResult):
+            return NotImplemented
+        if self.log.keys() != other.log.keys():
+            return False
+        for k, v in self.log.items():
+            if not np.array_equal(np.asarray(v), np.asarray(other.log[k]), equal_nan=True):
+                return False
+        mine = {k: v for k, v in self.summary.items() if k not in TIMING_KEYS}
+        theirs = {k: v for k, v in other.summary.items() if k not in TIMING_KEYS}
+        if mine.keys() != theirs.keys() or not all(_same(v, theirs[k]) for k, v in mine.items()):
+            return False
+        return bool(self.scenario == other.scenario)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def _headline(self) -> str:
+        s = self.summary
+        rows = len(next(iter(self.log.values()))) if self.log else 0
+
+        def num(key: str) -> str:
+            v = s.get(key)
+            return f"{v:.4g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else "-"
+
+        metric = s.get("tracking_metric", "")
+        unit = "m" if str(metric).startswith("cross") else "m/s"
+        parts = [
+            f"{num('duration_s')} s",
+            f"{s.get('wheels', '?')} wheels",
+            f"tracking rms {num('tracking_rms')} {unit}",
+            f"slip {s.get('slip_detected', '?')}/{s.get('slip_events', '?')} detected",
+        ]
+        if s.get("tipped"):
+            parts.append(f"tipped at {num('tipped_at_s')} s")
+        parts.append(f"{rows} rows")
+        return ", ".join(parts)
+
+    def __repr__(self) -> str:
+        return f"<SimResult {self.summary.get('scenario', '?')!r}: {self._headline()}>"
+
+    def _repr_html_(self) -> str:
+        units = {k: u for k, u, _ in summary_keys()}
+        meaning = {k: d for k, _, d in summary_keys()}
+        rows = "".join(
+            f"<tr><td><code>{html.escape(str(k))}</code></td><td>{html.escape(str(v))}</td>"
+            f"<td>{html.escape(units.get(k, ''))}</td><td>{html.escape(meaning.get(k, ''))}</td></tr>"
+            for k, v in self.summary.items()
+        )
+        title = html.escape(str(self.summary.get("scenario", "")))
+        return (
+            f"<div><strong>SimResult</strong> {title}<br>{html.escape(self._headline())}"
+            "<table><thead><tr><th>key</th><th>value</th><th>unit</th><th>meaning</th></tr></thead>"
+            f"<tbody>{rows}</tbody></table></div>"
+        )
 
     def _export_args(self) -> tuple[list[str], list[FloatArray], str, str]:
         names = list(self.log)
         columns = [np.ascontiguousarray(self.log[n], dtype=np.float64).reshape(-1) for n in names]
-        return names, columns, json.dumps(_json_finite(self.summary)), json.dumps(self.scenario)
+        return names, columns, json.dumps(_finite_or_none(self.summary)), json.dumps(self.scenario)
 
     def to_html(self, path: str | os.PathLike[str]) -> None:
         """Writes the run's replay page (``report.html``): one self-contained file that opens
@@ -89,28 +234,19 @@ class SimResult:
         _core.write_mcap(os.fspath(path), *self._export_args())
 
 
-def _json_finite(value: Any) -> Any:
-    """``value`` with NaN and infinities as None (JSON has no NaN)."""
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_finite(v) for v in value]
-    return value
-
-
-def _run_jsons(scenarios: Sequence[str]) -> list[SimResult]:
-    raw = _core.simulate_many(list(scenarios))
+def _run_jsons(scenarios: Sequence[str], labels: Sequence[str] | None = None) -> list[SimResult]:
+    raw = _core.simulate_many(list(scenarios), None if labels is None else list(labels))
     return [SimResult(dict(log), json.loads(summary), json.loads(s)) for (log, summary), s in zip(raw, scenarios)]
 
 
-def simulate(scenario: str | os.PathLike[str] | Mapping[str, Any] | None = None) -> SimResult:
+def simulate(scenario: ScenarioLike = None) -> SimResult:
     """Runs a scenario (TOML path or dict; None: the demo) and returns its result."""
     return _run_jsons([json.dumps(_resolve(scenario))])[0]
 
 
-def _variants(grid: Mapping[str, Iterable[Any]] | None, variants: Sequence[Mapping[str, Any]] | None) -> list[dict[str, Any]]:
+def _variants(
+    grid: Mapping[str, Iterable[Any]] | None, variants: Sequence[Mapping[str, Any]] | None
+) -> list[dict[str, Any]]:
     if grid is not None and variants is not None:
         raise ScenarioError("give variants or grid, not both")
     if grid is not None:
@@ -118,32 +254,40 @@ def _variants(grid: Mapping[str, Iterable[Any]] | None, variants: Sequence[Mappi
         return [dict(zip(keys, values)) for values in itertools.product(*(list(grid[k]) for k in keys))]
     if variants is None:
         raise ScenarioError("give variants (a list of overrides) or grid (lists of values per key)")
+    if isinstance(variants, Mapping):
+        raise ScenarioError("variants: expected a list of override dicts, got one dict (wrap it in a list)")
     return [dict(v) for v in variants]
 
 
 def simulate_batch(
-    scenario: str | os.PathLike[str] | Mapping[str, Any] | None,
+    scenario: ScenarioLike,
     variants: Sequence[Mapping[str, Any]] | None = None,
     *,
     grid: Mapping[str, Iterable[Any]] | None = None,
-    executor: Executor | None = None,
+    executor: Submitter | None = None,
     chunk_size: int = 8,
 ) -> list[SimResult]:
     """Runs many variants of a scenario: a list of overrides (``variants``) or their
     cartesian product (``grid``), in order. Locally the variants run in parallel on every
-    core (Rust threads, the interpreter released); with an ``executor``
-    (``concurrent.futures.Executor``: a process pool, or a Dask distributed ``Client``) it
-    receives chunks of ``chunk_size`` variants. Give a process pool the "spawn" or
-    "forkserver" start method: a forked child inherits the parent's Rust thread pool
-    without its threads."""
+    core (Rust threads, the interpreter released); with an ``executor`` (a
+    ``concurrent.futures.Executor`` of any start method, "fork" included, or a Dask
+    distributed ``Client``) it receives chunks of ``chunk_size`` variants. A failing
+    variant's error names its index and overrides."""
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ScenarioError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
     base = _resolve(scenario)
-    jsons = [json.dumps(apply_overrides(base, v)) for v in _variants(grid, variants)]
+    jsons, labels = [], []
+    for k, v in enumerate(_variants(grid, variants)):
+        label = f"variant {k} {v!r}"
+        try:
+            jsons.append(json.dumps(apply_overrides(base, v)))
+        except ScenarioError as e:
+            raise ScenarioError(f"{label}: {e}") from e
+        labels.append(label)
     if executor is None:
-        return _run_jsons(jsons)
-    if chunk_size < 1:
-        raise ScenarioError(f"chunk_size: expected a positive integer, got {chunk_size}")
-    chunks = [jsons[i : i + chunk_size] for i in range(0, len(jsons), chunk_size)]
-    futures = [executor.submit(_run_jsons, c) for c in chunks]
+        return _run_jsons(jsons, labels)
+    starts = range(0, len(jsons), chunk_size)
+    futures = [executor.submit(_run_jsons, jsons[i : i + chunk_size], labels[i : i + chunk_size]) for i in starts]
     return [r for f in futures for r in f.result()]
 
 
@@ -153,42 +297,29 @@ def fig10(v0: float = 0.8, interval: float | None = 0.001, duration: float = 0.6
     return _core.fig10(float(v0), None if interval is None else float(interval), float(duration))
 
 
-class Controller:
-    """omni-core's firmware controller, configured from a scenario's robot and controller
-    sections (None: the default robot)."""
-
-    def __init__(self, scenario: str | os.PathLike[str] | Mapping[str, Any] | None = None) -> None:
-        s = default_scenario(demo=False) if scenario is None else _resolve(scenario)
-        self._inner = _core.Controller(json.dumps(s))
-
-    @property
-    def n(self) -> int:
-        """Number of wheels."""
-        return self._inner.n
-
-    def set_healthy(self, healthy: Sequence[bool]) -> bool:
-        """Declares the motors that give torque; returns whether the robot is still omnidirectional."""
-        return self._inner.set_healthy([bool(h) for h in healthy])
-
-    def step(
-        self,
-        command: Any,
-        wheel_speeds: Any,
-        dt: float,
-        frame: str = "body",
-        gyro_rate: float | None = None,
-    ) -> dict[str, Any]:
-        """One control step: ``command`` is a twist (vx, vy, omega) or None (no new command
-        this tick); ``wheel_speeds`` the measured rim speeds (m/s). NaN or infinity in the
-        measurements or ``dt <= 0`` are not errors: the controller outputs its safe command
-        (``brake``) and a fault flag, as on the robot."""
-        m = np.asarray(wheel_speeds, dtype=np.float64).reshape(-1)
-        if m.shape != (self.n,):
-            raise ShapeError(f"wheel_speeds: expected shape ({self.n},), got {np.shape(wheel_speeds)}")
-        cmd = None
-        if command is not None:
-            c = np.asarray(command, dtype=np.float64).reshape(-1)
-            if c.shape != (3,):
-                raise ShapeError(f"command: expected (vx, vy, omega), got shape {np.shape(command)}")
-            cmd = (float(c[0]), float(c[1]), float(c[2]))
-        return self._inner.step(cmd, list(m), float(dt), frame, gyro_rate)
+def scenario_for(
+    robot: Layout | Robot,
+    *,
+    base: ScenarioLike = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> Scenario:
+    """A scenario that simulates an analysis robot: its layout (and, for a
+    :class:`~omnidrive.Robot`, its mass and inertia) in ``base`` (default: the plain default
+    robot's motors, floor and controller, standing still), then ``overrides`` (dotted keys,
+    as :func:`apply_overrides`). Angles become the scenario's degrees. A robot's
+    ``wheel_mass`` is not carried over: the simulator computes the wheels' inertia from
+    ``robot.wheel_inertia`` and the motor."""
+    if isinstance(robot, Robot):
+        layout = robot.layout
+    elif isinstance(robot, Layout):
+        layout = robot
+    else:
+        raise ScenarioError(f"robot: expected an omnidrive.Layout or Robot, got {type(robot).__name__}")
+    out = default_scenario(demo=False) if base is None else _resolve(base)
+    out["robot"]["layout"] = json.loads(layout._scenario_layout())
+    if isinstance(robot, Robot):
+        out["robot"]["mass"] = robot.mass
+        out["robot"]["inertia"] = robot.inertia
+        out["robot"]["alpha"] = robot.alpha
+    out["name"] = f"{layout.kind} robot from omnidrive analysis"
+    return apply_overrides(out, overrides or {})

@@ -1,7 +1,13 @@
 """The exceptions of omnidrive: one hierarchy under :class:`OmniError`.
 
-Errors caused by a bad value are also :class:`ValueError`, so ``except ValueError`` works.
+Every error omnidrive raises is an :class:`OmniError`. Errors caused by a bad value are
+also :class:`ValueError` (so ``except ValueError`` works), a file that does not exist is
+also a :class:`FileNotFoundError`, and a file that cannot be written is also an
+:class:`OSError`. The compiled core imports these classes (pyo3's ``import_exception!``),
+so this module is their one definition.
 """
+
+from __future__ import annotations
 
 
 class OmniError(Exception):
@@ -9,12 +15,55 @@ class OmniError(Exception):
 
 
 class ShapeError(OmniError, ValueError):
-    """An array argument has the wrong shape, dtype or non-finite values."""
+    """An array argument has the wrong shape, dtype or type, or non-finite values (the
+    message names the argument and, in a batch, the first bad row)."""
 
 
 class LayoutError(OmniError, ValueError):
-    """A wheel layout or robot parameter is invalid (non-finite, non-positive, rank deficient)."""
+    """A wheel layout or robot parameter is invalid: not a number, non-finite,
+    non-positive, an angle given in degrees, a rank-deficient layout."""
 
 
 class ScenarioError(OmniError, ValueError):
-    """A scenario (TOML file or dict) is invalid, or could not be run."""
+    """A scenario (TOML file, dict or override) is invalid or could not be run; the
+    message names the key and, in a batch, the variant."""
+
+
+class ControllerError(OmniError, ValueError):
+    """A bad argument to :class:`omnidrive.Controller` (an unknown frame, a wrong mask)."""
+
+
+class NumericOverflowError(OmniError, ValueError, ArithmeticError):
+    """A finite input whose result does not fit in a float64 (a twist of 1e308 m/s):
+    omnidrive raises instead of returning infinity or NaN. The message names the row."""
+
+
+class ScenarioNotFoundError(FileNotFoundError, ScenarioError):
+    """A scenario file that does not exist (also a :class:`FileNotFoundError`)."""
+
+
+class ParamsNotFoundError(FileNotFoundError, LayoutError):
+    """A ROS 2 parameter file that does not exist (also a :class:`FileNotFoundError`)."""
+
+
+class OutputError(OSError, OmniError):
+    """A file omnidrive was asked to write could not be written (also an :class:`OSError`)."""
+
+
+class InternalError(OmniError, RuntimeError):
+    """A failure inside omnidrive itself (a bug: please report it). The compiled core turns
+    any internal panic into this error, so no ``PanicException`` ever reaches Python."""
+
+
+__all__ = [
+    "ControllerError",
+    "InternalError",
+    "LayoutError",
+    "NumericOverflowError",
+    "OmniError",
+    "OutputError",
+    "ParamsNotFoundError",
+    "ScenarioError",
+    "ScenarioNotFoundError",
+    "ShapeError",
+]

@@ -1,7 +1,12 @@
 """Pictures: the paper's Fig. 4, 9 and 10, and the signals of a simulation run.
 
-Needs matplotlib (``pip install omnidrive[plot]``). Every function returns the figure and,
-given ``path``, also writes it (PNG, or any format matplotlib knows by the suffix).
+Needs matplotlib (``pip install 'omnidrive[plot]'``). The functions behave like those of
+matplotlib's own plotting libraries: each draws on ``ax`` when given (else on a new figure
+of the current pyplot backend, so notebooks show it) and returns the :class:`Figure`; none
+changes the backend, closes a figure or touches global state. Wheels are numbered 0 to
+n-1, as in the log's columns. Writing files is separate: :func:`save`, and
+:func:`save_paper_figures` and :func:`save_run`, which the command line uses and which draw on
+figures of their own that no backend ever sees.
 """
 
 from __future__ import annotations
@@ -11,119 +16,192 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from ._layout import Layout
-from ._sim import SimResult, fig10 as _fig10_data
+from ._core import Layout
+from ._sim import SimResult
+from ._sim import fig10 as _fig10_data
+from .errors import ShapeError
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+MISSING = "omnidrive.plot needs matplotlib: pip install 'omnidrive[plot]'"
 
-def _pyplot() -> Any:
+
+def _axes(ax: Axes | None, figsize: tuple[float, float], polar: bool = False) -> tuple[Figure, Axes]:
+    """``ax`` and its figure, or a new pyplot figure (the backend stays as it is)."""
+    if ax is not None:
+        if polar and getattr(ax, "name", "") != "polar":
+            raise ShapeError("ax: Fig. 4 is a polar plot: give axes made with projection='polar'")
+        fig = ax.get_figure()
+        if fig is None:
+            raise ShapeError("ax: these axes belong to no figure")
+        return fig, ax  # type: ignore[return-value]
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-    except ImportError as e:  # pragma: no cover - exercised without the extra
-        raise ImportError("omnidrive.plot needs matplotlib: pip install 'omnidrive[plot]'") from e
-    return plt
+    except ImportError as e:
+        raise ImportError(MISSING) from e
+    fig = plt.figure(figsize=figsize)
+    new = fig.add_subplot(projection="polar") if polar else fig.add_subplot()
+    return fig, new
 
 
-def _finish(fig: Figure, path: str | os.PathLike[str] | None) -> Figure:
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120)
-    return fig
+def _standalone(figsize: tuple[float, float], polar: bool = False) -> Axes:
+    """Axes of a figure that belongs to no backend (for files only)."""
+    try:
+        from matplotlib.figure import Figure
+    except ImportError as e:
+        raise ImportError(MISSING) from e
+    fig = Figure(figsize=figsize)
+    return fig.add_subplot(projection="polar") if polar else fig.add_subplot()
 
 
-def _label(fig: Figure, ax: Any, title: str, xlabel: str, ylabel: str | None, path: str | os.PathLike[str] | None) -> Figure:
-    """Titles, axis labels and legend of a chart, then :func:`_finish`."""
+def _label(ax: Axes, title: str, xlabel: str, ylabel: str, legend: bool = True) -> None:
     ax.set_xlabel(xlabel)
-    if ylabel is not None:
-        ax.set_ylabel(ylabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend()
-    return _finish(fig, path)
+    if legend:
+        ax.legend(fontsize="small", framealpha=0.9)
 
 
-def fig4(phis_deg: Sequence[float] = (30.0, 45.0, 60.0), path: str | os.PathLike[str] | None = None) -> Figure:
+def fig4(phis_deg: Sequence[float] = (30.0, 45.0, 60.0), *, ax: Axes | None = None) -> Figure:
     """Fig. 4: effective motors by direction (polar) for symmetric robots at several phi."""
-    plt = _pyplot()
-    fig = plt.figure(figsize=(6, 6))
-    ax = fig.add_subplot(projection="polar")
+    fig, ax = _axes(ax, (6.5, 6.5), polar=True)
     h = np.linspace(0.0, 2.0 * np.pi, 361)
     for phi in phis_deg:
         ax.plot(h, Layout.symmetric4(np.radians(phi), 0.08).effective_motors(h), label=f"phi = {phi:g} deg")
-    ax.set_title("Effective motors by direction (0 = forward)")
-    ax.legend(loc="lower left", bbox_to_anchor=(0.8, -0.1))
-    return _finish(fig, path)
+    ax.set_title("Effective motors by direction of motion")
+    ax.set_xlabel("direction of motion (deg, 0 = forward, counter-clockwise)")
+    ax.set_ylabel("effective motors (multiples of one motor's force)", labelpad=28)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.85, -0.12), fontsize="small", framealpha=0.9)
+    return fig
 
 
-def fig9(phis_deg: Sequence[float] = (9.0, 30.0, 45.0, 60.0), path: str | os.PathLike[str] | None = None) -> Figure:
+def fig9(phis_deg: Sequence[float] = (9.0, 30.0, 45.0, 60.0), *, ax: Axes | None = None) -> Figure:
     """Fig. 9: share of the motion provided by the rollers, by direction, for several phi."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = _axes(ax, (8, 4.5))
     h = np.linspace(0.0, 2.0 * np.pi, 361)
     for phi in phis_deg:
-        ax.plot(h, 100.0 * Layout.symmetric4(np.radians(phi), 0.08).roller_share(h), label=f"phi = {phi:g} deg")
+        ax.plot(np.degrees(h), 100.0 * Layout.symmetric4(np.radians(phi), 0.08).roller_share(h), label=f"phi = {phi:g} deg")
     ax.grid(True, alpha=0.3)
-    return _label(fig, ax, "Contribution of the small wheels to the motion", "direction of motion (rad, 0 = forward)",
-                  "share of the rollers (%)", path)
+    _label(ax, "Contribution of the small wheels to the motion", "direction of motion (deg, 0 = forward)",
+           "share of the rollers (%)")
+    return fig
 
 
-def fig10(
-    intervals: Sequence[float | None] = (None, 0.1, 0.02, 0.005, 0.001), path: str | os.PathLike[str] | None = None
-) -> Figure:
+def fig10(intervals: Sequence[float | None] = (None, 0.1, 0.02, 0.005, 0.001), *, ax: Axes | None = None) -> Figure:
     """Fig. 10: a DC motor driven at constant torque by re-computing ``V0 + E`` at intervals."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = _axes(ax, (8, 4.5))
     for interval in intervals:
         t, w = _fig10_data(0.8, interval, 0.6)
-        ax.plot(t, w, label="never adjusted" if interval is None else f"every {1000 * interval:g} ms")
+        ax.plot(t, w, label="never adjusted" if interval is None else f"adjusted every {1000 * interval:g} ms")
     ax.grid(True, alpha=0.3)
-    return _label(fig, ax, "Driving a DC motor with a constant torque", "t (s)", "motor speed (rad/s)", path)
+    _label(ax, "Driving a DC motor with a constant torque", "time (s)", "motor speed (rad/s)")
+    return fig
 
 
-def run(result: SimResult, out_dir: str | os.PathLike[str]) -> list[str]:
-    """The figures of a run (path, wheel speeds, slip residual with detected events, forces
-    against their limits) written to ``out_dir``; returns the file names."""
-    plt = _pyplot()
-    os.makedirs(out_dir, exist_ok=True)
-    log, t = result.log, result.log["t"]
-    written = []
-
-    fig, ax = plt.subplots(figsize=(6, 6))
-    ax.plot(log["x"], log["y"], label="robot")
+def path(result: SimResult, *, ax: Axes | None = None) -> Figure:
+    """The true path (and the estimated one, and the waypoints) seen from above."""
+    fig, ax = _axes(ax, (6, 6))
+    log = result.log
+    ax.plot(log["x"], log["y"], label="true path")
+    if "est_x" in log:
+        ax.plot(log["est_x"], log["est_y"], ":", label="odometry")
     wps = result.scenario.get("command", {}).get("waypoint", [])
     if wps:
-        xs = [0.0] + [w["x"] for w in wps]
-        ys = [0.0] + [w["y"] for w in wps]
-        ax.plot(xs, ys, "o--", label="waypoints")
-    ax.set_aspect("equal")
-    written.append(os.path.join(out_dir, "path.png"))
-    _label(fig, ax, "path", "x (m)", "y (m)", written[-1])
+        ax.plot([0.0] + [w["x"] for w in wps], [0.0] + [w["y"] for w in wps], "o--", label="waypoints")
+    ax.set_aspect("equal", adjustable="datalim")
+    _label(ax, "Path", "x (m)", "y (m)")
+    return fig
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+
+def wheel_speeds(result: SimResult, *, ax: Axes | None = None) -> Figure:
+    """Every wheel's true rim speed over time."""
+    fig, ax = _axes(ax, (8, 4.5))
+    t = result.log["t"]
     for k, s in enumerate(result.wheel("rim").T):
-        ax.plot(t, s, label=f"wheel {k + 1}")
-    written.append(os.path.join(out_dir, "wheel_speeds.png"))
-    _label(fig, ax, "wheel speeds", "t (s)", "rim speed (m/s)", written[-1])
+        ax.plot(t, s, label=f"wheel {k}")
+    _label(ax, "Wheel speeds", "time (s)", "rim speed (m/s)")
+    return fig
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.plot(t, log["slip_level"], label="slip level |P m| / rms(m)")
-    ax.fill_between(t, 0, log["slip_flag"] * np.nanmax(log["slip_level"]), alpha=0.2, label="slip detected")
-    ax.plot(t, log["slip_truth"] * 0.5 * np.nanmax(log["slip_level"]), ":", label="slip (ground truth)")
-    written.append(os.path.join(out_dir, "slip.png"))
-    _label(fig, ax, "slip residual and detected events", "t (s)", None, written[-1])
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    forces, limits = result.wheel("force_cmd"), result.wheel("traction_limit")
-    for k in range(forces.shape[1]):
-        (line,) = ax.plot(t, forces[:, k], label=f"wheel {k + 1}")
-        ax.plot(t, limits[:, k], "--", color=line.get_color(), alpha=0.5)
-        ax.plot(t, -limits[:, k], "--", color=line.get_color(), alpha=0.5)
-    written.append(os.path.join(out_dir, "forces.png"))
-    _label(fig, ax, "commanded forces against the traction limits", "t (s)", "force (N); dashed: traction limits",
-           written[-1])
-    plt.close("all")
-    return written
+def _spans(t: np.ndarray[Any, Any], flag: np.ndarray[Any, Any]) -> list[tuple[float, float]]:
+    on = np.asarray(flag) > 0.5
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], on, [False]]).astype(int)))
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    return [(float(t[a]), float(t[b - 1]) + dt) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def slip(result: SimResult, *, ax: Axes | None = None) -> Figure:
+    """The slip level with its threshold; detected slip shaded, true slip hatched."""
+    fig, ax = _axes(ax, (8, 4.5))
+    log, t = result.log, result.log["t"]
+    ax.plot(t, log["slip_level"], color="C0", lw=1, label="slip level |P m| / rms(m)")
+    if "slip_threshold" in log:
+        ax.plot(t, log["slip_threshold"], "--", color="C3", lw=1, label="threshold")
+    for k, (a, b) in enumerate(_spans(t, log["slip_flag"])):
+        ax.axvspan(a, b, color="C1", alpha=0.35, lw=0, label="slip detected" if k == 0 else None)
+    for k, (a, b) in enumerate(_spans(t, log["slip_truth"])):
+        ax.axvspan(a, b, facecolor="none", edgecolor="0.4", hatch="///", lw=0, label="slip (ground truth)" if k == 0 else None)
+    _label(ax, "Slip residual and detected slip", "time (s)", "slip level (dimensionless)")
+    return fig
+
+
+def forces(result: SimResult, *, ax: Axes | None = None) -> Figure:
+    """Every wheel's commanded force against its traction limits (dashed)."""
+    fig, ax = _axes(ax, (8, 4.5))
+    t = result.log["t"]
+    f, limits = result.wheel("force_cmd"), result.wheel("traction_limit")
+    for k in range(f.shape[1]):
+        (line,) = ax.plot(t, f[:, k], label=f"wheel {k}")
+        ax.plot(t, limits[:, k], "--", color=line.get_color(), alpha=0.5, lw=0.8)
+        ax.plot(t, -limits[:, k], "--", color=line.get_color(), alpha=0.5, lw=0.8)
+    _label(ax, "Commanded forces and traction limits (dashed)", "time (s)", "force (N)")
+    return fig
+
+
+RUN_PLOTS = {"path": path, "wheel_speeds": wheel_speeds, "slip": slip, "forces": forces}
+
+
+def run(result: SimResult, *, fig: Figure | None = None) -> Figure:
+    """A run's four charts (path, wheel speeds, slip, forces) on one figure (``fig``, or a
+    new pyplot figure)."""
+    if fig is None:
+        try:
+            import matplotlib.pyplot as plt
+        except ImportError as e:
+            raise ImportError(MISSING) from e
+        fig = plt.figure(figsize=(13, 9))
+    axes = fig.subplots(2, 2).ravel()
+    for ax, draw in zip(axes, RUN_PLOTS.values()):
+        draw(result, ax=ax)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 120) -> str:
+    """Writes a figure (PNG, or any format matplotlib knows by the suffix); returns the path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    return os.fspath(path)
+
+
+def save_paper_figures(out_dir: str | os.PathLike[str]) -> list[str]:
+    """Writes Fig. 4, 9 and 10 as PNG files in ``out_dir``; returns their paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    out = []
+    for name, draw, polar, size in (("fig4", fig4, True, (6.5, 6.5)), ("fig9", fig9, False, (8, 4.5)),
+                                    ("fig10", fig10, False, (8, 4.5))):
+        out.append(save(draw(ax=_standalone(size, polar)), os.path.join(out_dir, f"{name}.png")))
+    return out
+
+
+def save_run(result: SimResult, out_dir: str | os.PathLike[str]) -> list[str]:
+    """Writes a run's charts (path, wheel speeds, slip, forces) as PNG files in ``out_dir``;
+    returns their paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    sizes = {"path": (6.0, 6.0)}
+    return [
+        save(draw(result, ax=_standalone(sizes.get(name, (8.0, 4.5)))), os.path.join(out_dir, f"{name}.png"))
+        for name, draw in RUN_PLOTS.items()
+    ]

@@ -1,0 +1,58 @@
+"""Motor-side units at the edge: wheel angular speed (rad/s) and rim speed (m/s)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, overload
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import LayoutError, ShapeError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def _radius(wheel_radius: float) -> float:
+    if isinstance(wheel_radius, (bool, str, bytes)) or not isinstance(wheel_radius, (int, float, np.number)):
+        raise LayoutError(f"wheel_radius: expected a number, got {type(wheel_radius).__name__}")
+    r = float(wheel_radius)
+    if not (math.isfinite(r) and r > 0):
+        raise LayoutError(f"wheel_radius: must be a finite positive number (m), got {wheel_radius!r}")
+    return r
+
+
+def _values(x: Any, name: str) -> FloatArray:
+    a = np.asarray(x)
+    if a.dtype == np.bool_ or a.dtype.kind not in "iuf":
+        raise ShapeError(f"{name}: expected real numbers, got dtype {a.dtype}")
+    out = a.astype(np.float64)
+    if not np.all(np.isfinite(out)):
+        raise ShapeError(f"{name}: contains NaN or infinity")
+    return out
+
+
+@overload
+def rim_speed(angular_speed: float, wheel_radius: float) -> float: ...
+@overload
+def rim_speed(angular_speed: npt.ArrayLike, wheel_radius: float) -> FloatArray: ...
+def rim_speed(angular_speed: Any, wheel_radius: float) -> Any:
+    """Rim speed (m/s) of a wheel of radius ``wheel_radius`` m turning at ``angular_speed``
+    rad/s (a number or an array; a ROS 2 wheel command, say)."""
+    r = _radius(wheel_radius)
+    w = _values(angular_speed, "angular_speed")
+    out = w * r
+    return float(out) if out.ndim == 0 else out
+
+
+@overload
+def wheel_angular_speed(rim_speed: float, wheel_radius: float) -> float: ...
+@overload
+def wheel_angular_speed(rim_speed: npt.ArrayLike, wheel_radius: float) -> FloatArray: ...
+def wheel_angular_speed(rim_speed: Any, wheel_radius: float) -> Any:
+    """Wheel angular speed (rad/s) for a rim speed (m/s): omnidrive's wheel speeds divided
+    by the wheel radius."""
+    r = _radius(wheel_radius)
+    s = _values(rim_speed, "rim_speed")
+    out = s / r
+    return float(out) if out.ndim == 0 else out

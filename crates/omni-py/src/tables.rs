@@ -1,0 +1,140 @@
+//! The documentation tables: every log column with its unit, every summary key, every fault
+//! bit. `omnidrive.tables` renders them (docstrings, `docs/PYTHON.md`); the tests check them
+//! against real runs and omni-core's bits, so a column or key added on the Rust side without
+//! a line here fails a test. (When omni-sim documents its columns itself, this table reads
+//! them from there.)
+
+use omni_core::Faults;
+use pyo3::prelude::*;
+
+/// `(name, unit, meaning)`; `_k` is one column per wheel, `rim_0 ... rim_{n-1}`.
+pub const LOG_COLUMNS: &[(&str, &str, &str)] = &[
+    ("t", "s", "simulated time at the end of the tick"),
+    ("x", "m", "true world position, x"),
+    ("y", "m", "true world position, y"),
+    ("heading", "rad", "true heading"),
+    ("vx", "m/s", "true body twist at the end of the tick, forward"),
+    ("vy", "m/s", "true body twist, leftward"),
+    ("omega", "rad/s", "true body twist, counter-clockwise"),
+    ("est_vx", "m/s", "the controller's estimated twist, forward"),
+    ("est_vy", "m/s", "the controller's estimated twist, leftward"),
+    ("est_omega", "rad/s", "the controller's estimated twist, turn rate"),
+    ("est_x", "m", "the controller's odometry pose, x"),
+    ("est_y", "m", "the controller's odometry pose, y"),
+    ("est_heading", "rad", "the controller's odometry pose, heading"),
+    ("pose_meas_x", "m", "a pose-sensor frame delivered this tick, x (NaN otherwise)"),
+    ("pose_meas_y", "m", "the pose-sensor frame, y (NaN otherwise)"),
+    ("pose_meas_heading", "rad", "the pose-sensor frame, heading (NaN otherwise)"),
+    ("gyro", "rad/s", "the gyro's reading (NaN without a gyro)"),
+    ("ref_vx", "m/s", "the controller's limited reference twist, forward"),
+    ("ref_vy", "m/s", "the limited reference, leftward"),
+    ("ref_omega", "rad/s", "the limited reference, turn rate"),
+    ("cmd_vx", "m/s", "the command in the body frame, forward"),
+    ("cmd_vy", "m/s", "the command in the body frame, leftward"),
+    ("cmd_omega", "rad/s", "the command, turn rate"),
+    ("ideal_x", "m", "the pose that following the command exactly would give, x"),
+    ("ideal_y", "m", "that pose, y"),
+    ("ideal_heading", "rad", "that pose, heading"),
+    ("cross_track", "m", "distance from the current waypoint leg (NaN without waypoints)"),
+    ("truth_before_vx", "m/s", "true body twist at the start of the tick (what the encoders saw), forward"),
+    ("truth_before_vy", "m/s", "that twist, leftward"),
+    ("truth_before_omega", "rad/s", "that twist, turn rate"),
+    ("rim_k", "m/s", "wheel k's true rim speed"),
+    ("measured_k", "m/s", "wheel k's rim speed as the controller measured it (encoders)"),
+    ("slip_k", "m/s", "wheel k's largest slip speed during the tick"),
+    ("force_cmd_k", "N", "wheel k's commanded traction force"),
+    ("force_contact_k", "N", "wheel k's contact force along its rim"),
+    ("force_roller_k", "N", "wheel k's contact force along its rollers' free direction"),
+    ("traction_limit_k", "N", "wheel k's true traction limit mu N cos(gamma)"),
+    ("firmware_limit_k", "N", "wheel k's traction limit as the firmware has it"),
+    ("load_k", "N", "wheel k's normal load"),
+    ("voltage_k", "V", "wheel k's motor voltage"),
+    ("current_k", "A", "wheel k's motor current"),
+    ("motor_ok_k", "1/0", "1 while wheel k's motor works (the truth), 0 after it failed"),
+    ("healthy_k", "1/0", "1 while the firmware allocates to wheel k's motor"),
+    ("slip_level", "1", "the slip monitor's level |P m| / max(rms(m), noise floor)"),
+    ("slip_flag", "1/0", "the slip monitor's debounced flag"),
+    ("slip_wheel", "wheel", "the wheel named as slipping (0-based), -1 for none"),
+    ("slip_truth", "1/0", "ground truth: some wheel slips faster than 5 cm/s"),
+    ("acceleration_scale", "1", "share of the wanted acceleration the traction limits allowed"),
+    ("faults", "bits", "the step's fault flags (omnidrive.Faults)"),
+    ("omnidirectional", "1/0", "the healthy motors still span every motion"),
+    ("energy", "J", "energy drawn from the battery so far"),
+    ("bus_voltage", "V", "battery bus voltage"),
+    ("bus_current", "A", "battery current"),
+    ("slip_threshold", "1", "the slip monitor's threshold"),
+    ("solver_iterations", "count", "Newton iterations of the plant's last step"),
+];
+
+/// `(key, unit, meaning)` of the summary (JSON `null` and Python `None` for "none").
+pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
+    ("scenario", "-", "the scenario's name"),
+    ("duration_s", "s", "simulated time"),
+    ("wheels", "count", "number of wheels"),
+    ("tracking_metric", "-", "what the tracking error measures (cross-track distance or speed error)"),
+    ("tracking_rms", "m or m/s", "RMS tracking error"),
+    ("tracking_max", "m or m/s", "largest tracking error"),
+    ("final_position_error_m", "m", "distance of the final position from the target"),
+    ("final_heading_error_deg", "deg", "heading error at the end"),
+    ("slip_events", "count", "slip events in the ground truth (a wheel slipping faster than 5 cm/s)"),
+    ("slip_detected", "count", "of those, detected by the slip monitor"),
+    ("detection_latency_mean_ms", "ms", "mean detection latency (None when none was detected)"),
+    ("detection_latency_max_ms", "ms", "largest detection latency"),
+    ("false_alarms", "count", "slip flags raised while nothing slipped"),
+    ("energy_j", "J", "electrical energy drawn from the supply"),
+    ("peak_current_a", "A", "largest motor current"),
+    ("peak_force_over_limit", "1", "largest commanded force over the true traction limit"),
+    ("omnidirectional", "bool", "still omnidirectional at the end"),
+    ("tipped", "bool", "the robot tipped over (the run stops there)"),
+    ("tipped_at_s", "s", "when it tipped (None: never)"),
+    ("tipped_wheel", "wheel", "the wheel whose load reached zero as it tipped"),
+    ("wheel_lift_at_s", "s", "the first time a wheel lifted (None: never)"),
+    ("wheel_lift_wheel", "wheel", "that wheel"),
+    ("motor_failure_detected_after_ms", "ms", "time from a motor failure to the firmware dropping it (None: never)"),
+    ("energy_balance_error_j", "J", "the mechanical energy balance's error at the end"),
+    ("solver_iterations_max", "count", "largest Newton iterations per plant step"),
+    ("sim_seconds_per_wall_second", "1", "simulated seconds per wall-clock second of this run (the machine's speed)"),
+];
+
+/// `(name, bits, meaning)` of omni-core's `Faults`.
+pub const FAULT_BITS: &[(&str, Faults, &str)] = &[
+    (
+        "INVALID_SAMPLE",
+        Faults::INVALID_SAMPLE,
+        "the sample (measurements or dt) was not finite or not plausible: rejected",
+    ),
+    ("INVALID_COMMAND", Faults::INVALID_COMMAND, "a command with NaN, infinity or an implausible number was ignored"),
+    ("COMMAND_TIMEOUT", Faults::COMMAND_TIMEOUT, "no command within the timeout: a controlled stop"),
+    ("DEGRADED", Faults::DEGRADED, "the healthy motors cannot produce every motion"),
+    (
+        "NON_FINITE_OUTPUT",
+        Faults::NON_FINITE_OUTPUT,
+        "the computation produced a non-finite value: the safe command was sent",
+    ),
+    ("VOLTAGE_SATURATED", Faults::VOLTAGE_SATURATED, "some motor voltage hit the supply limit"),
+    ("TRACTION_LIMITED", Faults::TRACTION_LIMITED, "the forces were scaled down to the traction (or current) limits"),
+];
+
+/// The log columns: `(name, unit, meaning)`.
+#[pyfunction]
+pub fn log_columns() -> Vec<(&'static str, &'static str, &'static str)> {
+    LOG_COLUMNS.to_vec()
+}
+
+/// The summary keys: `(key, unit, meaning)`.
+#[pyfunction]
+pub fn summary_keys() -> Vec<(&'static str, &'static str, &'static str)> {
+    SUMMARY_KEYS.to_vec()
+}
+
+/// omni-core's fault bits: `(name, value, meaning)`.
+#[pyfunction]
+pub fn fault_bits() -> Vec<(&'static str, u8, &'static str)> {
+    FAULT_BITS.iter().map(|(n, f, d)| (*n, f.bits(), *d)).collect()
+}
+
+/// The supported wheel counts `(smallest, largest)`.
+#[pyfunction]
+pub fn wheel_counts() -> (usize, usize) {
+    crate::dispatch::wheel_counts()
+}
