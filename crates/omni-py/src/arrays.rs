@@ -81,12 +81,15 @@ impl Batch<'_> {
     /// The numbers, row-major (a copy only for a non-contiguous input).
     pub fn data(&self) -> Cow<'_, [f64]> {
         match &self.holder {
-            Holder::One(a) => {
-                a.as_slice().map_or_else(|_| Cow::Owned(a.as_array().iter().copied().collect()), Cow::Borrowed)
-            }
-            Holder::Many(a) => {
-                a.as_slice().map_or_else(|_| Cow::Owned(a.as_array().iter().copied().collect()), Cow::Borrowed)
-            }
+            // `as_slice` also accepts Fortran order, whose memory order is not the rows'.
+            Holder::One(a) => match a.as_slice() {
+                Ok(s) if a.is_c_contiguous() => Cow::Borrowed(s),
+                _ => Cow::Owned(a.as_array().iter().copied().collect()),
+            },
+            Holder::Many(a) => match a.as_slice() {
+                Ok(s) if a.is_c_contiguous() => Cow::Borrowed(s),
+                _ => Cow::Owned(a.as_array().iter().copied().collect()),
+            },
             Holder::Owned(v) => Cow::Borrowed(v),
         }
     }
@@ -172,8 +175,15 @@ pub fn batch<'py>(obj: &Bound<'py, PyAny>, width: usize, name: &str) -> Result<B
 
 /// A number or a 1-D array of numbers (headings, times): the values, and whether it was one number.
 pub fn scalars(obj: &Bound<'_, PyAny>, name: &str) -> Result<(Vec<f64>, bool)> {
+    let finite = |v: Vec<f64>, single: bool| -> Result<(Vec<f64>, bool)> {
+        match v.iter().position(|x| !x.is_finite()) {
+            None => Ok((v, single)),
+            Some(_) if single => Err(Error::Shape(format!("{name}: contains NaN or infinity"))),
+            Some(k) => Err(Error::Shape(format!("{name}: contains NaN or infinity (element {k})"))),
+        }
+    };
     if let Ok(x) = real(obj, name) {
-        return Ok((vec![x], true));
+        return finite(vec![x], true);
     }
     if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() || obj.is_instance_of::<PyBool>() {
         return Err(Error::Shape(real(obj, name).err().unwrap_or_default()));
@@ -182,11 +192,11 @@ pub fn scalars(obj: &Bound<'_, PyAny>, name: &str) -> Result<(Vec<f64>, bool)> {
     match a.shape() {
         [] => {
             let v: Vec<f64> = a.try_readonly().map_err(|e| borrow_error(name, e))?.as_array().iter().copied().collect();
-            Ok((v, true))
+            finite(v, true)
         }
         [_] => {
             let v: Vec<f64> = a.try_readonly().map_err(|e| borrow_error(name, e))?.as_array().iter().copied().collect();
-            Ok((v, false))
+            finite(v, false)
         }
         shape => Err(Error::Shape(format!("{name}: expected a number or shape (k,), got {}", shape_str(shape)))),
     }

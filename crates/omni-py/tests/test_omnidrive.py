@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 import omnidrive as od
-from omnidrive import _core
 
 ROOT = Path(__file__).resolve().parents[3]
 PHI = np.radians(30.0)
@@ -43,7 +42,12 @@ def test_pinv_against_numpy(layout: od.Layout) -> None:
     assert d.shape == (layout.n, 3)
     np.testing.assert_allclose(layout.D_pinv, np.linalg.pinv(d), atol=1e-10)
     np.testing.assert_allclose(layout.P, np.eye(layout.n) - d @ np.linalg.pinv(d), atol=1e-10)
-    np.testing.assert_allclose(layout.D_pinv, _core._general_pinv(d), atol=1e-10)
+    # The four Moore-Penrose conditions, on our D+ (numpy's SVD pinv above is the oracle).
+    p = layout.D_pinv
+    np.testing.assert_allclose(d @ p @ d, d, atol=1e-12)
+    np.testing.assert_allclose(p @ d @ p, p, atol=1e-12)
+    np.testing.assert_allclose((d @ p).T, d @ p, atol=1e-12)
+    np.testing.assert_allclose((p @ d).T, p @ d, atol=1e-12)
 
 
 @pytest.mark.parametrize("layout", layouts(), ids=lambda l: f"n{l.n}")
@@ -134,6 +138,7 @@ def test_robot() -> None:
         (lambda l: l.effective_motors(float("nan")), "direction: contains NaN"),
         (lambda l: l.effective_motors(0.0, healthy=[True]), "healthy: expected 4"),
         (lambda l: od.Robot(l, 2.5).forces([1, 0, 0]), "exactly one of alpha and inertia"),
+        (lambda l: od.Robot(l, 2.5, alpha=0.5, inertia=0.01), "exactly one of alpha and inertia"),
         (lambda l: od.Robot(l, -1.0, alpha=0.5), "mass must be strictly positive"),
         (lambda l: od.Robot(l, 2.5, alpha=0.0), "alpha must be strictly positive"),
         (lambda l: od.Robot("layout", 2.5, alpha=0.5), "layout: expected an omnidrive.Layout"),  # type: ignore[arg-type]
@@ -232,28 +237,29 @@ def test_controller() -> None:
     out = c.step((1.0, 0.0, 0.0), [0.0] * 4, 0.001)
     assert out["forces"].shape == (4,) and not out["brake"]
     bad = c.step(None, [np.nan, 0, 0, 0], 0.001)
-    assert bad["brake"] and bad["faults"] & 1 and np.all(bad["voltages"] == 0)
+    assert bad.brake and od.Faults.INVALID_SAMPLE in bad.faults and np.all(bad.voltages == 0)
+    assert bad["brake"] and bad["faults"] & 1  # mapping access, as before
     assert c.set_healthy([False, True, True, True])
     out = c.step((1.0, 0.0, 0.0), [0.0] * 4, 0.001)
     assert out["forces"][0] == 0.0
     with pytest.raises(od.ShapeError):
         c.step(None, [0.0] * 3, 0.001)
-    with pytest.raises(od.ShapeError):
+    with pytest.raises(od.ControllerError):
         c.set_healthy([True])
-    with pytest.raises(od.OmniError, match="frame"):
+    with pytest.raises(ValueError, match="frame: expected 'body' or 'field', got 'world'") as info:
         c.step((1, 0, 0), [0.0] * 4, 0.001, frame="world")
+    assert isinstance(info.value, od.ControllerError)
 
 
 def test_figures(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     from omnidrive import plot
 
-    for name, make in (("fig4.png", plot.fig4), ("fig9.png", plot.fig9), ("fig10.png", plot.fig10)):
-        make(path=tmp_path / name)
-        assert (tmp_path / name).stat().st_size > 10_000
+    for path in plot.save_paper_figures(tmp_path):
+        assert Path(path).stat().st_size > 10_000
     t, w = od.fig10(0.8, 0.001, 0.6)
     assert t.shape == w.shape and w[-1] > 200
-    files = plot.run(od.simulate(_short()), tmp_path / "run")
+    files = plot.save_run(od.simulate(_short()), tmp_path / "run")
     assert len(files) == 4 and all(Path(f).stat().st_size > 10_000 for f in files)
 
 
