@@ -172,7 +172,7 @@ def read_params(source: str | os.PathLike[str] | Mapping[str, Any], controller: 
         drives = [(p, s, k) for p, s, k in drives if p.split("/")[-1] == controller or p == controller]
     if not drives:
         wanted = f" named {controller!r}" if controller else ""
-        raise LayoutError(f"no {MECANUM} or {OMNI} parameters{wanted} found (looked at: {[p or '.' for p, _, _ in sets]})")
+        raise LayoutError(f"no {MECANUM} or {OMNI} parameters{wanted} found (looked at: {[p or '.' for p, _ in sets]})")
     if len(drives) > 1:
         raise LayoutError(f"several drive controllers ({[p for p, _, _ in drives]}): pick one with controller=")
     where, params, kind = drives[0]
