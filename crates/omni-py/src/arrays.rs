@@ -117,7 +117,7 @@ fn through_numpy<'py>(obj: &Bound<'py, PyAny>, name: &str) -> Result<Bound<'py, 
         return Err(Error::Shape(format!("{name}: expected real numbers, got dtype {shown}")));
     }
     let f = np.call_method1("ascontiguousarray", (a, np.getattr("float64")?))?;
-    Ok(f.cast_into::<PyArrayDyn<f64>>().map_err(|e| Error::Internal(format!("{name}: {e}")))?)
+    f.cast_into::<PyArrayDyn<f64>>().map_err(|e| Error::Internal(format!("{name}: {e}")))
 }
 
 /// A sample `(width,)` or batch `(k, width)` of real numbers.

@@ -157,7 +157,7 @@ impl StepResult {
         Ok(format!("StepResult({})", parts.join(", ")))
     }
 
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> crate::errors::Reduce<'py, (Bound<'py, PyDict>,)> {
         Ok((py.import("omnidrive._core")?.getattr("_restore_step_result")?, (self.to_dict(py)?,)))
     }
 }
@@ -170,6 +170,11 @@ pub fn build_controller(s: &Scenario) -> Result<Box<dyn DynController>> {
         let c = omni_core::Controller::new(m.robot, m.config).map_err(SimError::core("controller"))?;
         Ok(Box::new(c))
     })())
+}
+
+/// A recorded flag (0 or 1).
+fn flag(x: f64) -> bool {
+    x > 0.5
 }
 
 const STEP: f64 = 1.0;
@@ -242,18 +247,18 @@ impl State {
                 Err(_) => break,
             };
             if tag == STEP {
-                let cmd = if take(1)?[0] == 1.0 {
+                let cmd = if flag(take(1)?[0]) {
                     let c = take(6)?;
-                    Some(CommandIn { twist: [c[0], c[1], c[2]], field: c[3] == 1.0, center: [c[4], c[5]] })
+                    Some(CommandIn { twist: [c[0], c[1], c[2]], field: flag(c[3]), center: [c[4], c[5]] })
                 } else {
                     None
                 };
-                let gyro = if take(1)?[0] == 1.0 { Some(take(1)?[0]) } else { None };
+                let gyro = if flag(take(1)?[0]) { Some(take(1)?[0]) } else { None };
                 let dt = take(1)?[0];
                 let speeds = take(n)?.to_vec();
                 state.step(cmd, &speeds, gyro, dt)?;
             } else if tag == HEALTHY {
-                let mask: Vec<bool> = take(n)?.iter().map(|x| *x == 1.0).collect();
+                let mask: Vec<bool> = take(n)?.iter().map(|x| flag(*x)).collect();
                 state.set_healthy(&mask)?;
             } else if tag == POSE {
                 let p = take(3)?;
@@ -376,6 +381,7 @@ impl PyController {
     /// frame, m); `wheel_speeds` the measured rim speeds (m/s); `gyro_rate` rad/s. NaN or
     /// implausible measurements or `dt` are not errors: the controller outputs its safe
     /// command (`brake`) and a fault flag, as on the robot.
+    #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (command, wheel_speeds, dt, frame = None, gyro_rate = None, center_of_rotation = None))]
     fn step<'py>(
         &self,
@@ -466,7 +472,7 @@ impl PyController {
         ))
     }
 
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, Bound<'py, PyBytes>))> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> crate::errors::Reduce<'py, (String, Bound<'py, PyBytes>)> {
         let s = self.lock()?;
         let bytes: Vec<u8> = s.events.iter().flat_map(|x| x.to_le_bytes()).collect();
         Ok((

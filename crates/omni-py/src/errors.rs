@@ -47,6 +47,9 @@ pub enum Error {
     Python(PyErr),
 }
 
+/// What `__reduce__` returns: the function that rebuilds the object, and its arguments.
+pub type Reduce<'py, A> = pyo3::PyResult<(pyo3::Bound<'py, pyo3::PyAny>, A)>;
+
 /// The binding's result type.
 pub type Result<T> = std::result::Result<T, Error>;
 

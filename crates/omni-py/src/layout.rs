@@ -522,7 +522,7 @@ impl PyLayout {
         )
     }
 
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, Bound<'py, PyTuple>))> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> crate::errors::Reduce<'py, (String, Bound<'py, PyTuple>)> {
         let restore = py.import("omnidrive._core")?.getattr("_restore_layout")?;
         Ok((restore, (self.recipe.kind().to_string(), self.recipe.args(py)?)))
     }

@@ -76,7 +76,7 @@ impl PyOdometry {
     fn make(pose: [f64; 3], gyro_weight: f64, events: &[f64]) -> Result<Self> {
         let mut odometry = start(pose, gyro_weight);
         for e in events.chunks_exact(6) {
-            update(&mut odometry, [e[0], e[1], e[2]], e[3], (e[4] == 1.0).then_some(e[5]), None)?;
+            update(&mut odometry, [e[0], e[1], e[2]], e[3], (e[4] > 0.5).then_some(e[5]), None)?;
         }
         Ok(Self { state: Mutex::new(State { odometry, start: pose, gyro_weight, events: events.to_vec() }) })
     }

@@ -11,6 +11,7 @@ Wheels are numbered from 0 everywhere: wheel ``k``'s log columns end in ``_k`` (
 from __future__ import annotations
 
 import re
+from typing import Sequence
 
 from . import _core
 
@@ -41,7 +42,7 @@ def column_documented(name: str) -> bool:
     return any(n in (name, generic) for n, _, _ in log_columns())
 
 
-def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
+def _table(header: tuple[str, ...], rows: Sequence[tuple[str, ...]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
     lines += ["| " + " | ".join(f"`{r[0]}`" if i == 0 else r[i] for i in range(len(r))) + " |" for r in rows]
     return "\n".join(lines)
