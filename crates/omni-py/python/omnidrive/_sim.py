@@ -83,7 +83,11 @@ def apply_overrides(scenario: ScenarioLike, overrides: Mapping[str, Any]) -> Sce
     """A copy of ``scenario`` (with every key) with dotted keys set, e.g.
     ``{"robot.mass": 3.0, "fault.0.start": 2.0}``; list items by their index. A key that
     the scenario does not have is a :class:`~omnidrive.errors.ScenarioError` naming it."""
-    out = _resolve(scenario)
+    return _normalize(_set_keys(_resolve(scenario), overrides))
+
+
+def _set_keys(out: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """``out`` (a scenario with every key, changed in place) with the dotted keys set."""
     for key, value in overrides.items():
         if not isinstance(key, str) or not key:
             raise ScenarioError(f"override {key!r}: expected a dotted key such as 'robot.mass'")
@@ -111,7 +115,7 @@ def apply_overrides(scenario: ScenarioLike, overrides: Mapping[str, Any]) -> Sce
                     node = node[part]
             else:
                 raise ScenarioError(f"override {key!r}: {where} is a value ({node!r}), not a table")
-    return _normalize(out)
+    return out
 
 
 def _finite_or_none(value: Any) -> Any:
@@ -280,7 +284,7 @@ def simulate_batch(
     for k, v in enumerate(_variants(grid, variants)):
         label = f"variant {k} {v!r}"
         try:
-            jsons.append(json.dumps(apply_overrides(base, v)))
+            jsons.append(json.dumps(_normalize(_set_keys(copy.deepcopy(base), v))))
         except ScenarioError as e:
             raise ScenarioError(f"{label}: {e}") from e
         labels.append(label)
