@@ -112,6 +112,10 @@ fn through_numpy<'py>(obj: &Bound<'py, PyAny>, name: &str) -> Result<Bound<'py, 
         .map_err(|e| Error::Shape(format!("{name}: not an array of numbers ({e})")))?;
     let untyped = a.cast::<PyUntypedArray>().map_err(|_| Error::Shape(format!("{name}: not an array of numbers")))?;
     let dtype = untyped.dtype();
+    if dtype.kind() == b'O' {
+        // numpy before 1.24 makes ragged lists object arrays instead of raising.
+        return Err(Error::Shape(format!("{name}: not an array of numbers (ragged nesting, or objects)")));
+    }
     if !matches!(dtype.kind(), b'i' | b'u' | b'f') {
         let shown = dtype.str().map_or_else(|_| "?".to_string(), |s| s.to_string());
         return Err(Error::Shape(format!("{name}: expected real numbers, got dtype {shown}")));

@@ -264,6 +264,7 @@ def test_figures(tmp_path: Path) -> None:
 
 
 def test_cli(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
     out = subprocess.run([sys.executable, "-m", "omnidrive", "figures", "--out", str(tmp_path / "f")], capture_output=True, text=True, check=True)
     assert "fig9.png" in out.stdout
     scen = tmp_path / "s.toml"
