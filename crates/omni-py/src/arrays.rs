@@ -284,29 +284,44 @@ pub fn map_rows<'py, const IN: usize, const OUT: usize>(
     let data = input.data();
     let data: &[f64] = &data;
     let k = input.rows;
-    let mut out = vec![0.0; k * OUT];
-    let ok = if k >= PARALLEL_ROWS {
+    if input.single || k < PARALLEL_ROWS {
+        let mut out = vec![0.0; k * OUT];
+        if !run_rows::<IN, OUT>(data, &mut out, &f) {
+            return Err(first_bad_row::<IN, OUT>(data, &out, input.single, name, result));
+        }
+        return Ok(if input.single {
+            PyArray1::from_slice(py, &out).into_any()
+        } else {
+            let a =
+                numpy::ndarray::Array2::from_shape_vec((k, OUT), out).map_err(|e| Error::Internal(e.to_string()))?;
+            a.into_pyarray(py).into_any()
+        });
+    }
+    // A large batch: written straight into a buffer of numpy's own (`numpy.empty`: numpy
+    // asks the kernel for huge pages on large arrays, so the fresh memory costs few page
+    // faults, and it is written once, not zeroed first), by the worker threads with the
+    // interpreter released. Every element is overwritten below.
+    let array = numpy(py)?
+        .call_method1("empty", ((k, OUT),))?
+        .cast_into::<PyArray2<f64>>()
+        .map_err(|e| Error::Internal(e.to_string()))?;
+    {
+        let mut rw = array.try_readwrite().map_err(|e| Error::Internal(e.to_string()))?;
+        let out = rw.as_slice_mut().map_err(|e| Error::Internal(e.to_string()))?;
         let workers = pool()?;
-        py.detach(|| {
+        let ok = py.detach(|| {
             workers.install(|| {
                 out.par_chunks_mut(OUT * TASK_ROWS)
                     .zip(data.par_chunks(IN * TASK_ROWS))
                     .map(|(o, i)| run_rows::<IN, OUT>(i, o, &f))
                     .reduce(|| true, |a, b| a & b)
             })
-        })
-    } else {
-        run_rows::<IN, OUT>(data, &mut out, &f)
-    };
-    if !ok {
-        return Err(first_bad_row::<IN, OUT>(data, &out, input.single, name, result));
+        });
+        if !ok {
+            return Err(first_bad_row::<IN, OUT>(data, out, false, name, result));
+        }
     }
-    if input.single {
-        Ok(PyArray1::from_slice(py, &out).into_any())
-    } else {
-        let a = numpy::ndarray::Array2::from_shape_vec((k, OUT), out).map_err(|e| Error::Internal(e.to_string()))?;
-        Ok(a.into_pyarray(py).into_any())
-    }
+    Ok(array.into_any())
 }
 
 /// A dense copy of a small matrix as a numpy array.
