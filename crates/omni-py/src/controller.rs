@@ -382,7 +382,10 @@ impl PyController {
     /// implausible measurements or `dt` are not errors: the controller outputs its safe
     /// command (`brake`) and a fault flag, as on the robot.
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (command, wheel_speeds, dt, frame = None, gyro_rate = None, center_of_rotation = None))]
+    #[pyo3(
+        signature = (command, wheel_speeds, dt, frame = None, gyro_rate = None, center_of_rotation = None),
+        text_signature = "($self, command, wheel_speeds, dt, frame='body', gyro_rate=None, center_of_rotation=None)"
+    )]
     fn step<'py>(
         &self,
         py: Python<'py>,

@@ -216,7 +216,7 @@ impl PyLayout {
     /// The paper's radial wheels: motor axes at `axis_angles` (rad from the x axis), contact
     /// points `distances` m from the centre along them, rollers at `roller_angles` (rad).
     #[new]
-    #[pyo3(signature = (axis_angles, distances = None, roller_angles = None))]
+    #[pyo3(signature = (axis_angles, distances = None, roller_angles = None), text_signature = "(axis_angles, distances=1.0, roller_angles=0.0)")]
     fn new(
         axis_angles: &Bound<'_, PyAny>,
         distances: Option<&Bound<'_, PyAny>>,
@@ -246,7 +246,7 @@ impl PyLayout {
     /// Wheels at `positions` ((n, 2), m) driving along `drive_angles` (rad), rollers at
     /// `roller_angles` (rad; 0 omni, +-pi/4 mecanum).
     #[staticmethod]
-    #[pyo3(signature = (positions, drive_angles, roller_angles = None))]
+    #[pyo3(signature = (positions, drive_angles, roller_angles = None), text_signature = "(positions, drive_angles, roller_angles=0.0)")]
     fn from_wheels(
         positions: &Bound<'_, PyAny>,
         drive_angles: &Bound<'_, PyAny>,
@@ -268,7 +268,7 @@ impl PyLayout {
     /// `robot_radius` m from the centre; wheel 0 front-right, 1 front-left, 2 rear-left,
     /// 3 rear-right (the paper's wheels 1 to 4).
     #[staticmethod]
-    #[pyo3(signature = (phi, robot_radius = None))]
+    #[pyo3(signature = (phi, robot_radius = None), text_signature = "(phi, robot_radius=1.0)")]
     fn symmetric4(phi: &Bound<'_, PyAny>, robot_radius: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         Ok(guard(|| {
             let phi = angle(number(phi, "phi")?, "phi")?;
@@ -279,7 +279,7 @@ impl PyLayout {
 
     /// The paper's asymmetric robot: front motor axes at `phi`, rear at `theta` (rad).
     #[staticmethod]
-    #[pyo3(signature = (phi, theta, robot_radius = None))]
+    #[pyo3(signature = (phi, theta, robot_radius = None), text_signature = "(phi, theta, robot_radius=1.0)")]
     fn asymmetric4(
         phi: &Bound<'_, PyAny>,
         theta: &Bound<'_, PyAny>,
@@ -296,7 +296,7 @@ impl PyLayout {
     /// `n` radial omni wheels `robot_radius` m from the centre, wheel `k` at the angle
     /// `offset + 2 pi k / n` rad (`n = 3`: the kiwi robot).
     #[staticmethod]
-    #[pyo3(signature = (n, robot_radius = None, offset = None))]
+    #[pyo3(signature = (n, robot_radius = None, offset = None), text_signature = "(n, robot_radius=1.0, offset=0.0)")]
     fn regular(
         n: &Bound<'_, PyAny>,
         robot_radius: Option<&Bound<'_, PyAny>>,

@@ -96,7 +96,7 @@ pub fn _restore_odometry(pose: [f64; 3], gyro_weight: f64, events: &[u8]) -> PyR
 impl PyOdometry {
     /// Starts at `pose` (x, y, heading; default the origin).
     #[new]
-    #[pyo3(signature = (pose = None, gyro_weight = None))]
+    #[pyo3(signature = (pose = None, gyro_weight = None), text_signature = "(pose=None, gyro_weight=0.0)")]
     fn new(pose: Option<&Bound<'_, PyAny>>, gyro_weight: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         Ok(guard(|| PyOdometry::make(pose_of(pose)?, weight(gyro_weight)?, &[]))?)
     }

@@ -59,7 +59,7 @@ impl PyRobot {
     /// layout's `robot_radius`) and `inertia` (kg m^2); `wheel_mass` (kg) is each wheel's
     /// inertia seen at its rim (omni-core's `Robot::with_wheel_mass`).
     #[new]
-    #[pyo3(signature = (layout, mass, alpha = None, inertia = None, *, wheel_mass = None))]
+    #[pyo3(signature = (layout, mass, alpha = None, inertia = None, *, wheel_mass = None), text_signature = "(layout, mass, alpha=None, inertia=None, *, wheel_mass=0.0)")]
     fn new(
         layout: &Bound<'_, PyAny>,
         mass: &Bound<'_, PyAny>,

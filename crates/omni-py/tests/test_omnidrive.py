@@ -277,7 +277,8 @@ def test_cli(tmp_path: Path) -> None:
 
 
 def test_readme_example() -> None:
-    """The README's Python example, verbatim."""
+    """The README's Python example, verbatim (it plots: needs the plot extra)."""
+    pytest.importorskip("matplotlib")
     text = (ROOT / "README.md").read_text()
     code = text.split("```python\n", 1)[1].split("```", 1)[0]
     exec(compile(code, "README.md", "exec"), {})
