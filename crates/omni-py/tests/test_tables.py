@@ -91,3 +91,9 @@ def test_docs_hold_the_generated_tables() -> None:
 def test_column_documented(name: str) -> None:
     assert tables.column_documented(name)
     assert not tables.column_documented("nosuch_0") and not re.match(r"^rim_k$", "rim_x")
+
+
+def test_sim_result_docstring_holds_the_tables() -> None:
+    doc = od.SimResult.__doc__ or ""
+    for name, _, _ in tables.log_columns() + tables.summary_keys():
+        assert f"    {name} " in doc, name

@@ -16,7 +16,7 @@ import numpy as np
 from . import _core
 from ._core import Layout, Robot
 from .errors import ScenarioError, ShapeError
-from .tables import summary_keys
+from .tables import log_columns, summary_keys
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
 #: A scenario as a dict: the TOML file's tables as nested dicts (see ``scenarios/*.toml``).
@@ -236,6 +236,15 @@ class SimResult:
         ``/scene/robot``, poses, one JSON topic per signal group; times are the simulated
         time in nanoseconds)."""
         _core.write_mcap(os.fspath(path), *self._export_args())
+
+
+def _table_doc() -> str:
+    cols = "\n".join(f"    {n:<22} {u:<9} {d}" for n, u, d in log_columns())
+    keys = "\n".join(f"    {k:<34} {u:<9} {d}" for k, u, d in summary_keys())
+    return f"\n\n    Log columns (``_k``: one per wheel, 0 to n-1):\n\n{cols}\n\n    Summary keys:\n\n{keys}\n"
+
+
+SimResult.__doc__ = (SimResult.__doc__ or "") + _table_doc()
 
 
 def _run_jsons(scenarios: Sequence[str], labels: Sequence[str] | None = None) -> list[SimResult]:

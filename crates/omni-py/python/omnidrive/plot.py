@@ -71,7 +71,7 @@ def fig4(phis_deg: Sequence[float] = (30.0, 45.0, 60.0), *, ax: Axes | None = No
     for phi in phis_deg:
         ax.plot(h, Layout.symmetric4(np.radians(phi), 0.08).effective_motors(h), label=f"phi = {phi:g} deg")
     ax.set_title("Effective motors by direction of motion")
-    ax.set_xlabel("direction of motion (deg, 0 = forward, counter-clockwise)")
+    ax.set_xlabel("direction of motion (deg, 0 = forward)")
     ax.set_ylabel("effective motors (multiples of one motor's force)", labelpad=28)
     ax.legend(loc="lower left", bbox_to_anchor=(0.85, -0.12), fontsize="small", framealpha=0.9)
     return fig
