@@ -24,6 +24,7 @@ use crate::{pinv, sym3};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum AllocationMode {
     /// Least-norm forces `C+ a` (least copper loss).
     #[default]
@@ -34,6 +35,8 @@ pub enum AllocationMode {
 
 /// The result of one allocation.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Allocation<T: Real, const N: usize> {
     /// Wheel forces, N; exactly zero for failed motors; within the limits.
     pub forces: SVector<T, N>,

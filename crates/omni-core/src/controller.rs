@@ -36,6 +36,7 @@ use crate::traction::LoadTransferModel;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ControlMode {
     /// The paper's Section 5: a translation PID and a rotation PID on the estimated twist,
     /// their accelerations turned into wheel forces through `C+`.
@@ -49,6 +50,7 @@ pub enum ControlMode {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Frame {
     /// The robot's body frame.
     #[default]
@@ -59,6 +61,15 @@ pub enum Frame {
 
 /// A motion command, as it arrives by radio.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: nalgebra::Scalar + serde::Serialize",
+        deserialize = "T: nalgebra::Scalar + serde::Deserialize<'de>"
+    ))
+)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Command<T> {
     /// The wanted twist: `(vx, vy)` of the centre of rotation and `omega`.
     pub twist: Twist<T>,
@@ -82,6 +93,8 @@ impl<T: Real> Command<T> {
 
 /// What the firmware measured this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Measurements<T: Real, const N: usize> {
     /// Rim speeds, m/s, our sign convention (see [`DcMotor::wheel_speed_from_ticks`]).
     pub wheel_speeds: SVector<T, N>,
@@ -91,6 +104,9 @@ pub struct Measurements<T: Real, const N: usize> {
 
 /// Fault flags of one step (a small bit set).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(transparent))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Faults(u8);
 
 impl Faults {
@@ -144,6 +160,15 @@ impl BitOrAssign for Faults {
 
 /// Everything the controller reports besides the motor commands.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: nalgebra::Scalar + serde::Serialize",
+        deserialize = "T: nalgebra::Scalar + serde::Deserialize<'de>"
+    ))
+)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Status<T> {
     /// Fault flags of this step.
     pub faults: Faults,
@@ -167,6 +192,8 @@ pub struct Status<T> {
 
 /// Motor commands and status of one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Output<T: Real, const N: usize> {
     /// Wheel traction forces, N (our sign convention).
     pub forces: SVector<T, N>,
@@ -185,6 +212,13 @@ pub struct Output<T: Real, const N: usize> {
 /// with [`Faults::INVALID_SAMPLE`] and the safe output, and no state is updated from it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::PlausibilityUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct Plausibility<T> {
     /// Largest believable rim speed, m/s.
     pub max_wheel_speed: T,
@@ -222,6 +256,14 @@ impl<T: Real> Plausibility<T> {
 /// The controller's settings. [`Controller::new`] checks every field
 /// ([`ControllerConfig::validate`]); nothing out of range is ever silently used.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::ControllerConfigUnchecked<T, N>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct ControllerConfig<T: Real, const N: usize> {
     /// Which velocity controller runs.
     pub mode: ControlMode,
@@ -247,6 +289,7 @@ pub struct ControllerConfig<T: Real, const N: usize> {
     /// How forces are allocated.
     pub allocation: AllocationMode,
     /// The drives, in wheel order.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub motors: [DcMotor<T>; N],
     /// Slip monitor settings.
     pub slip: SlipConfig<T>,

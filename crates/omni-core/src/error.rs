@@ -9,6 +9,7 @@ use core::fmt;
 /// `?` in `std` programs and with error reporting in firmware alike.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Error {
     /// A number given to a constructor is NaN or infinite. `what` names the argument.
     NonFinite {

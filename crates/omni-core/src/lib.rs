@@ -30,7 +30,20 @@
 //! assert!((m - nalgebra::Vector4::new(c, -c, -c, c)).norm() < 1e-12);
 //! assert!(robot.slip_residual(&m).norm() < 1e-12);
 //! ```
+//!
+//! ## Features
+//!
+//! | feature | what it does |
+//! | --- | --- |
+//! | `serde` | `Serialize` and `Deserialize` for every configuration ([`ControllerConfig`] and its parts), command, measurement, output and status type; deserialising a configuration validates it, so a stored configuration that is out of range fails to load |
+//! | `defmt` | `defmt::Format` for [`Error`], [`Faults`], [`controller::Status`], [`Output`] and what they contain, for logging from firmware |
+//! | `std` | nothing today: results and API are the same with and without it (the math comes from `libm` in every build, see [`real`]); kept for std-only conveniences to come |
+//!
+//! Without default features the crate needs neither `std` nor `alloc`; it is built in CI
+//! for `thumbv6m-none-eabi` (Cortex-M0, no FPU), `thumbv7em-none-eabihf` (Cortex-M4F) and
+//! `riscv32imc-unknown-none-elf`, with no features and with `serde` and `defmt`.
 #![no_std]
+#![cfg_attr(docsrs, feature(doc_cfg))]
 // No unsafe code, except the one FPU instruction of `real::sqrt` on hard-float ARM targets.
 #![cfg_attr(not(all(target_arch = "arm", target_abi = "eabihf")), forbid(unsafe_code))]
 #![cfg_attr(all(target_arch = "arm", target_abi = "eabihf"), deny(unsafe_code))]
@@ -59,6 +72,8 @@ pub mod pid;
 pub mod pinv;
 pub mod presets;
 pub mod real;
+#[cfg(feature = "serde")]
+mod serde_impls;
 pub mod slip;
 pub mod sym3;
 pub mod traction;

@@ -15,6 +15,7 @@ use crate::real::{self, Real};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Priority {
     /// Scale the whole twist (translation and rotation together): the path's curvature is kept.
     #[default]
@@ -28,6 +29,13 @@ pub enum Priority {
 /// Motion limits of the commanded (reference) twist.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::MotionLimitsUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct MotionLimits<T> {
     /// Largest translational acceleration (norm of `(ax, ay)`), m/s^2.
     pub max_acceleration: T,

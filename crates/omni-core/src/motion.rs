@@ -11,6 +11,7 @@ use crate::real::Real;
 /// A planar velocity in the body frame.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Twist<T> {
     /// Forward speed, m/s.
     pub vx: T,
@@ -26,6 +27,7 @@ pub struct Twist<T> {
 /// `d/dt (vx, vy) = (ax + omega vy, ay - omega vx)`.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Acceleration<T> {
     /// Forward acceleration, m/s^2.
     pub ax: T,

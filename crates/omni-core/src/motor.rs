@@ -12,6 +12,13 @@ use crate::real::Real;
 /// Parameters of one drive: motor, gearbox, wheel and encoder.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::DcMotorUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct DcMotor<T> {
     /// Terminal resistance, ohm.
     pub resistance: T,

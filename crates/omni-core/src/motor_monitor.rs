@@ -42,6 +42,13 @@ use crate::real::Real;
 /// Settings of the [`MotorMonitor`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::MotorMonitorConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct MotorMonitorConfig<T> {
     /// Time constant of the velocity observer and of the filter after it, s.
     pub filter: T,
@@ -127,6 +134,15 @@ impl<T: Real> MotorMonitorConfig<T> {
 
 /// What the monitor concluded this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: nalgebra::Scalar + serde::Serialize",
+        deserialize = "T: nalgebra::Scalar + serde::Deserialize<'de>"
+    ))
+)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MotorStatus<T> {
     /// The acceleration the model misses (filtered, drift removed), m/s^2 (rotation times R).
     pub residual: Vector3<T>,

@@ -18,6 +18,7 @@ use crate::real::{self, Real};
 /// the world x axis, wrapped to `(-pi, pi]`).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Pose<T> {
     /// World x, m.
     pub x: T,

@@ -15,6 +15,13 @@ use crate::real::{self, Real};
 /// Gains and limits of a [`Pid`]; validated by [`PidConfig::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::PidConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct PidConfig<T> {
     /// Proportional gain.
     pub kp: T,

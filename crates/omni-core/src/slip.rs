@@ -19,6 +19,13 @@ use crate::real::{self, Real};
 /// Settings of the [`SlipMonitor`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::SlipConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct SlipConfig<T> {
     /// Wheel speed (rms, m/s) below which the residual is compared with this floor instead.
     pub noise_floor: T,
@@ -85,6 +92,8 @@ impl<T: Real> Default for SlipConfig<T> {
 
 /// What the monitor saw in one sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SlipStatus<T> {
     /// The debounced slip flag.
     pub slipping: bool,
