@@ -96,3 +96,8 @@ pub use pid::{Pid, PidConfig};
 pub use real::Real;
 pub use slip::{SlipConfig, SlipMonitor};
 pub use wheel::Wheel;
+
+// The README's example is compiled and run with the doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

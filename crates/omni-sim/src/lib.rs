@@ -14,6 +14,7 @@
 //! print!("{}", result.summary.table());
 //! ```
 #![forbid(unsafe_code)]
+#![cfg_attr(docsrs, feature(doc_cfg))]
 
 pub mod command;
 pub mod error;
@@ -33,3 +34,8 @@ pub use error::SimError;
 pub use run::{RunResult, run};
 pub use scenario::Scenario;
 pub use summary::Summary;
+
+// The README's example is compiled and run with the doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
