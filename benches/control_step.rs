@@ -54,7 +54,7 @@ fn control_step(c: &mut Criterion) {
         let mut ctl = Controller::new(robot.clone(), cfg).expect("controller");
         let meas =
             Measurements { wheel_speeds: robot.layout().wheel_speeds(&Twist::new(0.8, 0.3, 1.0)), gyro_rate: None };
-        ctl.step(Some(Command::body(Twist::new(1.0, 0.5, 2.0))), &meas, 0.001);
+        let _first = ctl.step(Some(Command::body(Twist::new(1.0, 0.5, 2.0))), &meas, 0.001);
         g.bench_function(name, |b| b.iter(|| ctl.step(None, black_box(&meas), 0.001)));
     }
     g.finish();

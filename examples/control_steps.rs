@@ -14,7 +14,7 @@ fn main() -> Result<(), omni::Error> {
     cfg.command_timeout = 1e9;
     let mut ctl = Controller::new(robot.clone(), cfg)?;
     let m = Measurements { wheel_speeds: robot.layout().wheel_speeds(&Twist::new(0.8, 0.3, 1.0)), gyro_rate: None };
-    ctl.step(Some(Command::body(Twist::new(1.0, 0.5, 2.0))), &m, 0.001);
+    let _first = ctl.step(Some(Command::body(Twist::new(1.0, 0.5, 2.0))), &m, 0.001);
     for _ in 0..steps {
         black_box(ctl.step(None, black_box(&m), 0.001));
     }

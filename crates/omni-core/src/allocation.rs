@@ -117,6 +117,10 @@ impl<T: Real, const N: usize> Facets<T, N> {
 
 impl<T: Real, const N: usize> Allocator<T, N> {
     /// All motors healthy.
+    ///
+    /// # Examples
+    ///
+    /// See [`Self::allocate`].
     pub fn new(robot: &Robot<T, N>) -> Self {
         let mut a = Self {
             c: *robot.force_coupling(),
@@ -171,6 +175,30 @@ impl<T: Real, const N: usize> Allocator<T, N> {
     }
 
     /// Forces for `wanted` within `limits` (N, per wheel, > 0), by `mode`.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::{Acceleration, AllocationMode, Allocator, Layout, Robot};
+    ///
+    /// let robot = Robot::with_alpha(Layout::<f32, 4>::symmetric4(30f32.to_radians(), 0.08)?, 2.5, 0.5)?;
+    /// let mut allocator = Allocator::new(&robot);
+    /// let limits = Vector4::from_element(2.0); // N per wheel before it slips
+    /// let wanted = Acceleration::new(6.0, 0.0, 0.0); // more than the floor allows
+    /// let a = allocator.allocate(&wanted, &limits, AllocationMode::LeastEnergy);
+    /// assert!(a.scale < 1.0); // scaled down, uniformly, to the limits: the direction is kept
+    /// assert!(a.forces.iter().all(|f| f.abs() <= 2.0 + 1e-5));
+    /// assert!((a.achieved.ax - 6.0 * a.scale).abs() < 1e-4 && a.achieved.ay.abs() < 1e-4);
+    ///
+    /// // Motor 1 fails: the other three still drive in every direction, with f_1 = 0.
+    /// allocator.set_healthy([false, true, true, true]);
+    /// let a = allocator.allocate(&Acceleration::new(1.0, 0.0, 0.0), &limits, AllocationMode::LeastEnergy);
+    /// assert!(allocator.is_omnidirectional() && a.forces[0] == 0.0);
+    /// assert!((a.achieved.ax - 1.0).abs() < 1e-4);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn allocate(&self, wanted: &Acceleration<T>, limits: &SVector<T, N>, mode: AllocationMode) -> Allocation<T, N> {
         let a = wanted.to_vector();
         let least_energy = self.allocation * a;
@@ -196,6 +224,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
 }
 
 /// `max_i |f_i| / limit_i`.
+#[must_use]
 pub fn peak_ratio<T: Real, const N: usize>(forces: &SVector<T, N>, limits: &SVector<T, N>) -> T {
     forces.iter().zip(limits.iter()).fold(T::zero(), |m, (f, l)| m.max(f.abs() / *l))
 }

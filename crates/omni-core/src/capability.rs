@@ -21,6 +21,10 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// minimum over the facet normals `n` of `h_Z(n) / (n . (u, 0))` with the support
     /// function `h_Z(n) = sum_i |n . g_i|`. A 3-D zonotope's facet normals are cross products
     /// of generator pairs, so the minimum runs over all pairs: exact, `O(N^3)`, no iteration.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `heading`.
     pub fn effective_motors(&self, heading: T) -> Result<T, Error> {
         self.effective_motors_with(heading, &[true; N])
     }
@@ -30,6 +34,10 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// span every planar motion the same formula, with the in-plane normals
     /// `(g_i x g_j) x g_k` added, still gives the exact answer, and 0 where the heading
     /// cannot be driven at all.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `heading`.
     pub fn effective_motors_with(&self, heading: T, healthy: &[bool; N]) -> Result<T, Error> {
         let heading = finite(heading, "heading")?;
         // Generators: the healthy rows of D, rotation column divided by R (m/s units).
@@ -85,6 +93,10 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// `1 - sin 9 = 84 %` sideways at 9 degrees (tests/paper.rs). For mecanum wheels the
     /// rim speed can exceed the contact speed (rim and rollers then move against each
     /// other); the share is clamped to 0 there.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `heading`.
     pub fn roller_share(&self, heading: T) -> Result<T, Error> {
         let s = self.translation_speeds(finite(heading, "heading")?);
         let rms = real::sqrt(s.norm_squared() / nalgebra::convert::<f64, T>(N as f64));
@@ -95,6 +107,11 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// when no wheel may exceed `max_wheel_speed` m/s: `max_wheel_speed / max_i |s_i|` for
     /// the unit translation. Finite for every valid layout (rank 3 means some wheel
     /// always turns).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `heading`, [`Error::NonPositive`] (or
+    /// [`Error::NonFinite`]) for a `max_wheel_speed` that is not a strictly positive number.
     pub fn top_speed(&self, heading: T, max_wheel_speed: T) -> Result<T, Error> {
         let limit = positive(max_wheel_speed, "max_wheel_speed")?;
         let s = self.translation_speeds(finite(heading, "heading")?);

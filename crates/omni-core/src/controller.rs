@@ -245,6 +245,11 @@ impl<T: Real> Plausibility<T> {
     }
 
     /// Checks that every bound is finite and strictly positive.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] naming the first bound that is not a
+    /// strictly positive number.
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.max_wheel_speed, "plausibility.max_wheel_speed")?;
         positive(self.max_dt, "plausibility.max_dt")?;
@@ -306,6 +311,12 @@ pub struct ControllerConfig<T: Real, const N: usize> {
 
 impl<T: Real, const N: usize> ControllerConfig<T, N> {
     /// Checks every setting; the error names the first field out of range (and its wheel).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::OutOfRange`], [`Error::NonPositive`] or [`Error::NonFinite`] for the first
+    /// field out of range, named as in the configuration (`"translation.kp"`,
+    /// `"motor.resistance"` with the motor's wheel).
     pub fn validate(&self) -> Result<(), Error> {
         self.translation.check(&pid_fields!("translation."))?;
         self.rotation.check(&pid_fields!("rotation."))?;
@@ -403,6 +414,32 @@ pub struct Controller<T: Real, const N: usize> {
 impl<T: Real, const N: usize> Controller<T, N> {
     /// A controller at rest for `robot`, after validating `config` (every field: see
     /// [`ControllerConfig::validate`]).
+    ///
+    /// # Errors
+    ///
+    /// The first error [`ControllerConfig::validate`] finds ([`Error::OutOfRange`],
+    /// [`Error::NonPositive`] or [`Error::NonFinite`], naming the field and, for per-wheel
+    /// settings, the wheel); [`Error::RankDeficient`] when the configuration asks for
+    /// load-transfer traction limits on a robot whose wheels stand on one line.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::Controller;
+    /// use omni_core::presets::{small_size_controller, small_size_robot};
+    ///
+    /// let robot = small_size_robot::<f32>()?;
+    /// let config = small_size_controller(&robot)?;
+    /// let controller = Controller::new(robot.clone(), config)?;
+    /// assert!(controller.healthy().iter().all(|h| *h));
+    ///
+    /// // An out-of-range setting is refused, and the error names it.
+    /// let mut bad = config;
+    /// bad.limits.max_wheel_speed = -4.0;
+    /// let err = Controller::new(robot, bad).unwrap_err();
+    /// assert_eq!(err.to_string(), "limits.max_wheel_speed must be strictly positive");
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn new(robot: Robot<T, N>, config: ControllerConfig<T, N>) -> Result<Self, Error> {
         config.validate()?;
         let layout = robot.layout();
@@ -504,6 +541,33 @@ impl<T: Real, const N: usize> Controller<T, N> {
     /// ([`Faults::INVALID_COMMAND`]); a sample with a non-finite or implausible measurement
     /// or `dt` is rejected ([`Faults::INVALID_SAMPLE`]): the output is the safe command and
     /// no state (odometry, filters, integrators, slip monitor) changes.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::presets::{small_size_controller, small_size_robot};
+    /// use omni_core::{Command, Controller, Faults, Measurements, Twist};
+    ///
+    /// let robot = small_size_robot::<f32>()?;
+    /// let mut controller = Controller::new(robot.clone(), small_size_controller(&robot)?)?;
+    /// let forward = Command::body(Twist::new(1.0, 0.0, 0.0)); // 1 m/s, by radio
+    ///
+    /// // Every tick (here 1 kHz): the encoders' rim speeds, and the command if one arrived.
+    /// let at_rest = Measurements { wheel_speeds: Vector4::zeros(), gyro_rate: None };
+    /// let out = controller.step(Some(forward), &at_rest, 0.001);
+    /// assert!(!out.brake && !out.status.faults.contains(Faults::COMMAND_TIMEOUT));
+    /// assert!(out.status.reference.vx > 0.0); // the reference ramps up within the limits
+    /// assert!(out.duty.iter().all(|d| d.abs() <= 1.0)); // PWM duty per motor, polarity applied
+    ///
+    /// // A corrupted sample never reaches the motors: zero volts, the driver brakes.
+    /// let glitch = Measurements { wheel_speeds: Vector4::from_element(f32::NAN), gyro_rate: None };
+    /// let out = controller.step(None, &glitch, 0.001);
+    /// assert!(out.brake && out.status.faults.contains(Faults::INVALID_SAMPLE));
+    /// assert!(out.voltages.iter().all(|v| *v == 0.0));
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use = "the output holds the motor voltages and PWM duty cycles for this tick"]
     pub fn step(&mut self, command: Option<Command<T>>, measurements: &Measurements<T, N>, dt: T) -> Output<T, N> {
         let mut faults = Faults::NONE;
         if let Some(cmd) = command {

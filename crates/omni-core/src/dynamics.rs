@@ -30,6 +30,24 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// radius. `alpha = 1/2` is a homogeneous disc, `1` a ring at the wheels. Any
     /// `alpha > 0` is accepted: mass outside the wheel circle (bumpers, a kicker) gives
     /// `alpha > 1`, as the paper itself remarks.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] when `mass` or `alpha` is not a strictly
+    /// positive number.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Error, Layout, Robot};
+    ///
+    /// let layout = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.08)?;
+    /// let robot = Robot::with_alpha(layout.clone(), 2.5, 0.5)?; // a 2.5 kg disc
+    /// assert!((robot.inertia() - 0.5 * 2.5 * 0.08 * 0.08).abs() < 1e-15);
+    /// let err = Robot::with_alpha(layout, -2.5, 0.5);
+    /// assert!(matches!(err, Err(Error::NonPositive { what: "mass", .. })));
+    /// # Ok::<(), Error>(())
+    /// ```
     pub fn with_alpha(layout: Layout<T, N>, mass: T, alpha: T) -> Result<Self, Error> {
         let alpha = positive(alpha, "alpha")?;
         let mass = positive(mass, "mass")?;
@@ -38,6 +56,22 @@ impl<T: Real, const N: usize> Robot<T, N> {
     }
 
     /// A robot of `mass` kg with moment of inertia `inertia` kg m^2 about its centre.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] when `mass` or `inertia` is not a strictly
+    /// positive number.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Robot};
+    ///
+    /// let layout = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.08)?;
+    /// let robot = Robot::with_inertia(layout, 2.5, 0.012)?; // measured on a torsion pendulum
+    /// assert!((robot.alpha() - 0.012 / (2.5 * 0.08 * 0.08)).abs() < 1e-12);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn with_inertia(layout: Layout<T, N>, mass: T, inertia: T) -> Result<Self, Error> {
         let mass = positive(mass, "mass")?;
         let inertia = positive(inertia, "inertia")?;
@@ -62,6 +96,26 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// with this model removes the lag that the wheels' inertia otherwise causes. (Traction
     /// limits are then compared with these motor forces, which include the wheels' own
     /// inertial share: on the safe side.)
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `wheel_mass`, [`Error::NonPositive`] for a negative one.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::{Layout, Robot};
+    ///
+    /// let layout = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.08)?;
+    /// let plain = Robot::with_alpha(layout, 2.5, 0.5)?;
+    /// let geared = plain.clone().with_wheel_mass(0.4)?;
+    /// // The same motor forces accelerate the robot less when its wheels must spin up too.
+    /// let f = Vector4::new(1.0, -1.0, -1.0, 1.0);
+    /// assert!(geared.accelerations(&f).ax < plain.accelerations(&f).ax);
+    /// assert!(plain.with_wheel_mass(-0.4).is_err());
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn with_wheel_mass(mut self, wheel_mass: T) -> Result<Self, Error> {
         if finite(wheel_mass, "wheel_mass")? < T::zero() {
             return Err(Error::NonPositive { what: "wheel_mass", wheel: None });
@@ -98,6 +152,7 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// The acceleration, in the terms of `C` (so that `f = C+ a`), that gives the body-frame
     /// velocity derivative `dv_dt` while the robot moves with `twist`: `dv_dt` plus
     /// [`Self::turning_coupling`] times `omega x v = (-omega vy, omega vx, 0)`.
+    #[must_use]
     pub fn acceleration_for(&self, dv_dt: &Acceleration<T>, twist: &crate::motion::Twist<T>) -> Acceleration<T> {
         let turn = nalgebra::Vector3::new(-twist.omega * twist.vy, twist.omega * twist.vx, T::zero());
         Acceleration::from_vector(&(dv_dt.to_vector() + self.turning * turn))
@@ -141,6 +196,25 @@ impl<T: Real, const N: usize> Robot<T, N> {
 
     /// The accelerations `a = C f` (m/s^2, m/s^2, rad/s^2) that wheel forces `f` (N)
     /// give, without slip.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::{Layout, Robot};
+    ///
+    /// let phi = 30f64.to_radians();
+    /// let robot = Robot::with_alpha(Layout::<f64, 4>::symmetric4(phi, 0.08)?, 2.5, 0.5)?;
+    /// // Forces (1, -1, -1, 1) N push the paper's robot straight forward: 4 cos(phi) / m.
+    /// let a = robot.accelerations(&Vector4::new(1.0, -1.0, -1.0, 1.0));
+    /// assert!((a.ax - 4.0 * phi.cos() / 2.5).abs() < 1e-12);
+    /// assert!(a.ay.abs() < 1e-12 && a.omega_dot.abs() < 1e-12);
+    /// // Forces in the kernel (1, -1, 1, -1) move nothing.
+    /// let a = robot.accelerations(&Vector4::new(1.0, -1.0, 1.0, -1.0));
+    /// assert!(a.to_vector().norm() < 1e-12);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn accelerations(&self, forces: &SVector<T, N>) -> Acceleration<T> {
         Acceleration::from_vector(&(self.c * forces))
     }
@@ -148,12 +222,30 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// The least-norm wheel forces (N) for an acceleration: `f = C+ a`. They contain no
     /// component in the kernel of `C`, so no energy is spent on wheels working against
     /// each other; every other solution is `f + g` with `g` in the kernel, and longer.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::{Acceleration, Layout, Robot};
+    ///
+    /// let phi = 30f64.to_radians();
+    /// let robot = Robot::with_alpha(Layout::<f64, 4>::symmetric4(phi, 0.08)?, 2.5, 0.5)?;
+    /// let f = robot.forces(&Acceleration::new(1.0, 0.0, 0.0)); // 1 m/s^2 forward
+    /// // Least energy: (m / 4 cos phi) (1, -1, -1, 1), nothing in the kernel (1, -1, 1, -1).
+    /// let k = 2.5 / (4.0 * phi.cos());
+    /// assert!((f - Vector4::new(k, -k, -k, k)).norm() < 1e-12);
+    /// assert!((robot.accelerations(&f).ax - 1.0).abs() < 1e-12);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn forces(&self, acceleration: &Acceleration<T>) -> SVector<T, N> {
         self.c_pinv * acceleration.to_vector()
     }
 
     /// Wheel-speed increments (m/s) when forces `f` (N) act for `dt` s without slip:
     /// `dm = dt D C f` (the paper's `dt D C_alpha f`).
+    #[must_use]
     pub fn wheel_speed_increments(&self, forces: &SVector<T, N>, dt: T) -> SVector<T, N> {
         self.layout.velocity_coupling() * (self.c * forces) * dt
     }

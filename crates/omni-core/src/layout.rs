@@ -44,6 +44,37 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// let w = Wheel::new(1.0_f64, 0.0, 1.0, 0.0);
     /// let _ = Layout::from_wheels([w, w]); // N = 2: does not compile
     /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a NaN or infinite position or angle, [`Error::RollerAngle`] for a
+    /// roller angle beyond [`MAX_ROLLER_ANGLE_DEG`], [`Error::NonPositive`] when every wheel sits
+    /// at the centre, [`Error::RankDeficient`] when the wheels cannot produce every planar motion
+    /// (or only through a badly conditioned `D`).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use core::f64::consts::FRAC_PI_2;
+    /// use omni_core::{Error, Layout, Twist, Wheel};
+    ///
+    /// // Three omni wheels 10 cm from the centre, each driving tangentially (counter-clockwise).
+    /// let at = |deg: f64| {
+    ///     let a = deg.to_radians();
+    ///     Wheel::new(0.1 * a.cos(), 0.1 * a.sin(), a + FRAC_PI_2, 0.0)
+    /// };
+    /// let layout = Layout::from_wheels([at(90.0), at(210.0), at(330.0)])?;
+    /// assert!((layout.radius() - 0.1).abs() < 1e-12);
+    /// // Turning on the spot at 1 rad/s: every rim moves at R omega = 0.1 m/s.
+    /// let m = layout.wheel_speeds(&Twist::new(0.0, 0.0, 1.0));
+    /// assert!(m.iter().all(|s| (s - 0.1).abs() < 1e-12));
+    ///
+    /// // Three wheels that all drive along x cannot move the robot sideways.
+    /// let along_x = |y: f64| Wheel::new(0.0, y, 0.0, 0.0);
+    /// let err = Layout::from_wheels([along_x(0.1), along_x(0.0), along_x(-0.1)]);
+    /// assert!(matches!(err, Err(Error::RankDeficient)));
+    /// # Ok::<(), Error>(())
+    /// ```
     pub fn from_wheels(wheels: [Wheel<T>; N]) -> Result<Self, Error> {
         check_wheels(&wheels)?;
         let mean = wheels.iter().fold(T::zero(), |acc, w| acc + real::norm(&w.position))
@@ -55,6 +86,30 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// The paper's layout: radial wheels whose motor axes point out at `axis_angles`
     /// (rad, from the body x axis), `distances` m from the centre, with `roller_angles`
     /// (rad, 0 for omni wheels). `D` then has rows `(-sin th, cos th, R)`.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] for a distance that is not strictly positive, and every error of
+    /// [`Self::from_wheels`].
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use core::f64::consts::PI;
+    /// use omni_core::{Error, Layout};
+    ///
+    /// // Three omni wheels 9 cm out, motor axes at 60, 180 and 300 degrees.
+    /// let layout = Layout::<f64, 3>::radial([PI / 3.0, PI, 5.0 * PI / 3.0], [0.09; 3], [0.0; 3])?;
+    /// assert_eq!(layout.n(), 3);
+    /// // The paper's rows (-sin th, cos th, R):
+    /// let d = layout.velocity_coupling();
+    /// assert!((d[(1, 0)] - (-PI.sin())).abs() < 1e-12 && (d[(1, 1)] - PI.cos()).abs() < 1e-12);
+    /// assert!((d[(1, 2)] - 0.09).abs() < 1e-12);
+    ///
+    /// let at_centre = Layout::<f64, 3>::radial([0.0, 2.0, 4.0], [0.09, 0.0, 0.09], [0.0; 3]);
+    /// assert!(matches!(at_centre, Err(Error::NonPositive { .. })));
+    /// # Ok::<(), Error>(())
+    /// ```
     pub fn radial(axis_angles: [T; N], distances: [T; N], roller_angles: [T; N]) -> Result<Self, Error> {
         let mut wheels = [Wheel::new(T::zero(), T::zero(), T::zero(), T::zero()); N];
         for (k, wheel) in wheels.iter_mut().enumerate() {
@@ -68,6 +123,24 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// `N` radial omni wheels at equal spacing and equal distance `radius` m: wheel `k`'s
     /// contact point lies at the angle `offset + 2 pi k / N` rad from the x axis,
     /// counter-clockwise. `N = 3` is the three-wheel ("kiwi") robot.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `offset`, [`Error::NonPositive`] for a `radius` that
+    /// is not strictly positive.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// let kiwi = Layout::<f32, 3>::regular(0.1, 0.0)?;
+    /// // Turning on the spot at 2 rad/s: every rim moves at R omega = 0.2 m/s.
+    /// let m = kiwi.wheel_speeds(&Twist::new(0.0, 0.0, 2.0));
+    /// assert!(m.iter().all(|s| (s - 0.2).abs() < 1e-6));
+    /// assert!(Layout::<f32, 3>::regular(-0.1, 0.0).is_err());
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn regular(radius: T, offset: T) -> Result<Self, Error> {
         finite(offset, "offset")?;
         let step = T::two_pi() / nalgebra::convert::<f64, T>(N as f64);
@@ -129,6 +202,7 @@ impl<T: Real, const N: usize> Layout<T, N> {
     }
 
     /// The projector `P = I - D D+` (N x N) onto wheel speeds that no rigid motion makes.
+    #[must_use]
     pub fn projector(&self) -> SMatrix<T, N, N> {
         SMatrix::<T, N, N>::identity() - self.d * self.d_pinv
     }
@@ -145,17 +219,49 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// energy. For the symmetric robot the single vector is `(1,-1,1,-1)/2`. Each vector's
     /// first component of magnitude above `1/(2N)` is made positive, so the basis is
     /// reproducible.
+    #[must_use]
     pub fn kernel_vector(&self, k: usize) -> Option<SVector<T, N>> {
         (k < N - 3).then(|| self.kernel.column(k).into_owned())
     }
 
     /// Wheel speeds (m/s) for a twist: `m = D v`.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// let phi = 30f32.to_radians();
+    /// let layout = Layout::<f32, 4>::symmetric4(phi, 0.08)?;
+    /// // Sideways (to the left) at 1 m/s: sin(phi) (1, 1, -1, -1).
+    /// let m = layout.wheel_speeds(&Twist::new(0.0, 1.0, 0.0));
+    /// let s = phi.sin();
+    /// for (got, want) in m.iter().zip([s, s, -s, -s]) {
+    ///     assert!((got - want).abs() < 1e-6);
+    /// }
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn wheel_speeds(&self, twist: &Twist<T>) -> SVector<T, N> {
         self.d * twist.to_vector()
     }
 
     /// The least-squares twist for measured wheel speeds: `v = D+ m`. For consistent speeds
     /// it is exact; otherwise it is the twist whose wheel speeds are nearest to `m`.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// let layout = Layout::<f32, 4>::symmetric4(30f32.to_radians(), 0.08)?;
+    /// let driven = Twist::new(1.0, 0.5, 2.0);
+    /// let measured = layout.wheel_speeds(&driven); // what the encoders report, m/s
+    /// let back = layout.twist(&measured);
+    /// assert!((back.to_vector() - driven.to_vector()).norm() < 1e-5);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn twist(&self, wheel_speeds: &SVector<T, N>) -> Twist<T> {
         Twist::from_vector(&(self.d_pinv * wheel_speeds))
     }
@@ -163,18 +269,51 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// The slip residual `P m = m - D D+ m` (m/s): zero for wheel speeds that a rigid motion
     /// produces, the inconsistent part otherwise. For the symmetric robot it is
     /// `(v1 - v2 + v3 - v4)/4 * (1,-1,1,-1)`.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// let layout = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.08)?;
+    /// let mut m = layout.wheel_speeds(&Twist::new(1.0, 0.0, 0.0));
+    /// assert!(layout.slip_residual(&m).norm() < 1e-12); // a rigid motion: consistent
+    /// m[0] += 0.2; // wheel 1 spins 0.2 m/s too fast
+    /// // (v1 - v2 + v3 - v4)/4 (1, -1, 1, -1) = 0.05 (1, -1, 1, -1)
+    /// let r = layout.slip_residual(&m);
+    /// assert!((r - Vector4::new(0.05, -0.05, 0.05, -0.05)).norm() < 1e-12);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn slip_residual(&self, wheel_speeds: &SVector<T, N>) -> SVector<T, N> {
         wheel_speeds - self.make_consistent(wheel_speeds)
     }
 
     /// The nearest consistent wheel speeds `D D+ m` (orthogonal projection; the paper's
     /// Section 10 correction).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// let layout = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.08)?;
+    /// let mut m = layout.wheel_speeds(&Twist::new(1.0, 0.0, 0.0));
+    /// m[0] += 0.2; // wheel 1 slips
+    /// let fixed = layout.make_consistent(&m);
+    /// assert!(layout.slip_residual(&fixed).norm() < 1e-12); // consistent now
+    /// assert!((fixed - (m - layout.slip_residual(&m))).norm() < 1e-12); // the residual removed
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
+    #[must_use]
     pub fn make_consistent(&self, wheel_speeds: &SVector<T, N>) -> SVector<T, N> {
         self.d * (self.d_pinv * wheel_speeds)
     }
 
     /// True when the slip residual's Euclidean norm is at most `tolerance` m/s. Non-finite
     /// speeds are never consistent.
+    #[must_use]
     pub fn is_consistent(&self, wheel_speeds: &SVector<T, N>, tolerance: T) -> bool {
         let r = real::norm(&self.slip_residual(wheel_speeds));
         r.is_finite() && r <= tolerance
@@ -188,6 +327,29 @@ impl<T: Real> Layout<T, 4> {
     /// lie at `phi - pi/2, pi/2 - phi, pi/2 + phi, -pi/2 - phi`, and driving forward
     /// (`vx = 1`) gives wheel speeds `cos(phi) (1,-1,-1,1)`. `D+` is the closed form
     /// [`pinv::symmetric4`].
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite `phi`, [`Error::NonPositive`] for a `radius` that is
+    /// not strictly positive, [`Error::RankDeficient`] when `phi` puts all motor axes on one line
+    /// (`phi = 0` or `pi/2`, or too close to it).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::nalgebra::Vector4;
+    /// use omni_core::{Error, Layout, Twist};
+    ///
+    /// let phi = 30f64.to_radians();
+    /// let robot = Layout::<f64, 4>::symmetric4(phi, 0.08)?;
+    /// // Forward at 1 m/s: the paper's pattern (1, -1, -1, 1), times cos(phi).
+    /// let m = robot.wheel_speeds(&Twist::new(1.0, 0.0, 0.0));
+    /// let c = phi.cos();
+    /// assert!((m - Vector4::new(c, -c, -c, c)).norm() < 1e-12);
+    /// // At phi = 0 every motor axis lies on the y axis: the robot cannot drive sideways.
+    /// assert!(matches!(Layout::<f64, 4>::symmetric4(0.0, 0.08), Err(Error::RankDeficient)));
+    /// # Ok::<(), Error>(())
+    /// ```
     pub fn symmetric4(phi: T, radius: T) -> Result<Self, Error> {
         Self::asymmetric4_with(phi, phi, radius, pinv::symmetric4(phi, radius))
     }
@@ -195,6 +357,25 @@ impl<T: Real> Layout<T, 4> {
     /// The paper's asymmetric four-wheel robot (Section 6, Fig. 8): front motor axes at
     /// `phi`, rear at `theta` rad from the paper's horizontal, same wheel order as
     /// [`Self::symmetric4`]. `D+` is the (corrected) closed form [`pinv::asymmetric4`].
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonFinite`] for a non-finite angle, [`Error::NonPositive`] for a `radius` that is
+    /// not strictly positive, [`Error::RankDeficient`] when the angles leave the robot unable to
+    /// produce every planar motion.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// // Front motor axes at 30 degrees, rear ones at 45 degrees (the paper's Fig. 8).
+    /// let robot = Layout::<f64, 4>::asymmetric4(30f64.to_radians(), 45f64.to_radians(), 0.08)?;
+    /// let speeds = robot.wheel_speeds(&Twist::new(0.5, -0.2, 1.0));
+    /// let back = robot.twist(&speeds); // the closed-form D+ inverts D exactly
+    /// assert!((back.vx - 0.5).abs() < 1e-12 && (back.vy + 0.2).abs() < 1e-12 && (back.omega - 1.0).abs() < 1e-12);
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn asymmetric4(phi: T, theta: T, radius: T) -> Result<Self, Error> {
         Self::asymmetric4_with(phi, theta, radius, pinv::asymmetric4(phi, theta, radius))
     }
@@ -220,6 +401,30 @@ impl<T: Real> Layout<T, 4> {
     /// and RL. Wheel speeds then equal WPILib's `MecanumDriveKinematics` for the same
     /// wheel positions: FL `vx - vy - (l+w) omega`, FR `vx + vy + (l+w) omega`,
     /// RL `vx + vy - (l+w) omega`, RR `vx - vy + (l+w) omega`.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] (or [`Error::NonFinite`]) for a half length or width that is not a
+    /// strictly positive number.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{Layout, Twist};
+    ///
+    /// let (l, w) = (0.2, 0.15);
+    /// let robot = Layout::<f64, 4>::mecanum(l, w)?;
+    /// let (vx, vy, omega) = (1.0, 0.5, 0.3);
+    /// let m = robot.wheel_speeds(&Twist::new(vx, vy, omega));
+    /// // WPILib's MecanumDriveKinematics, wheel order FL, FR, RL, RR:
+    /// let k = l + w;
+    /// let wpilib = [vx - vy - k * omega, vx + vy + k * omega, vx + vy - k * omega, vx - vy + k * omega];
+    /// for (ours, theirs) in m.iter().zip(wpilib) {
+    ///     assert!((ours - theirs).abs() < 1e-12);
+    /// }
+    /// assert!(Layout::<f64, 4>::mecanum(-0.2, 0.15).is_err());
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn mecanum(half_length: T, half_width: T) -> Result<Self, Error> {
         let (l, w) = (positive(half_length, "half_length")?, positive(half_width, "half_width")?);
         let q = T::frac_pi_4();

@@ -52,6 +52,22 @@ pub struct MotionLimits<T> {
 
 impl<T: Real> MotionLimits<T> {
     /// Validated limits (all strictly positive).
+    ///
+    /// # Errors
+    ///
+    /// As [`Self::validate`].
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{MotionLimits, Priority};
+    ///
+    /// // 4 m/s^2, 60 rad/s^2, no jerk limit, 4 m/s at the rim.
+    /// let limits = MotionLimits::new(4.0_f32, 60.0, None, 4.0, Priority::Uniform)?;
+    /// assert_eq!(limits.max_wheel_speed, 4.0);
+    /// assert!(MotionLimits::new(4.0_f32, 60.0, None, -4.0, Priority::Uniform).is_err());
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn new(
         max_acceleration: T,
         max_angular_acceleration: T,
@@ -66,6 +82,11 @@ impl<T: Real> MotionLimits<T> {
 
     /// Checks that every limit is finite and strictly positive (a negative wheel-speed limit
     /// would drive backwards, a NaN would turn the limit off).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] naming the first limit that is not a
+    /// strictly positive number.
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.max_acceleration, "limits.max_acceleration")?;
         positive(self.max_angular_acceleration, "limits.max_angular_acceleration")?;
@@ -95,6 +116,7 @@ fn uniform_factor<T: Real>(change: &Vector3<T>, max_translation: T, max_rotation
 /// Scales `twist` so that no wheel of `layout` exceeds `max_wheel_speed` m/s, by the rule of
 /// `priority`. Returns the limited twist and the factor applied to the part that gave way
 /// (1 when nothing was limited).
+#[must_use]
 pub fn desaturate<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     twist: &Twist<T>,

@@ -45,6 +45,11 @@ pub struct DcMotor<T> {
 
 impl<T: Real> DcMotor<T> {
     /// Checks that every parameter is finite and positive, the efficiency in `(0, 1]`.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`], [`Error::NonFinite`] or [`Error::OutOfRange`] naming the first
+    /// parameter out of range (`"motor.efficiency"`).
     pub fn validate(self) -> Result<Self, Error> {
         positive(self.resistance, "motor.resistance")?;
         positive(self.torque_constant, "motor.torque_constant")?;
@@ -60,11 +65,13 @@ impl<T: Real> DcMotor<T> {
     }
 
     /// Motor current (A) for a traction force `force` N.
+    #[must_use]
     pub fn current_for(&self, force: T) -> T {
         force * self.wheel_radius / (self.gear_ratio * self.torque_constant * self.efficiency)
     }
 
     /// The voltage equation with its constants folded, for the control loop.
+    #[must_use]
     pub fn voltage_model(&self) -> VoltageModel<T> {
         VoltageModel {
             force_gain: self.resistance * self.current_for(T::one()),
@@ -75,27 +82,32 @@ impl<T: Real> DcMotor<T> {
     }
 
     /// The largest traction force (N) the current limit allows.
+    #[must_use]
     pub fn force_limit(&self) -> T {
         self.current_limit * self.gear_ratio * self.torque_constant * self.efficiency / self.wheel_radius
     }
 
     /// Back-EMF (V) at rim speed `wheel_speed` m/s.
+    #[must_use]
     pub fn back_emf(&self, wheel_speed: T) -> T {
         self.back_emf_constant * self.gear_ratio * wheel_speed / self.wheel_radius
     }
 
     /// The voltage (V, our sign convention) that gives `force` N at `wheel_speed` m/s, clamped
     /// to the supply; the flag says whether the clamp acted.
+    #[must_use]
     pub fn voltage_for(&self, force: T, wheel_speed: T) -> (T, bool) {
         self.voltage_model().voltage_for(force, wheel_speed)
     }
 
     /// Our-convention voltage turned into the voltage for the driver (polarity applied).
+    #[must_use]
     pub fn to_hardware(&self, voltage: T) -> T {
         if self.inverted { -voltage } else { voltage }
     }
 
     /// Rim speed (m/s, our convention) from an encoder count change over `dt` s.
+    #[must_use]
     pub fn wheel_speed_from_ticks(&self, delta_ticks: i32, dt: T) -> T {
         let ticks: T = nalgebra::convert(f64::from(delta_ticks));
         let s = ticks / self.ticks_per_wheel_revolution * T::two_pi() * self.wheel_radius / dt;
@@ -121,6 +133,7 @@ impl<T: Real> VoltageModel<T> {
     /// The voltage (V, our sign convention) for `force` N at `wheel_speed` m/s, clamped to the
     /// supply, and whether the clamp acted.
     #[inline]
+    #[must_use]
     pub fn voltage_for(&self, force: T, wheel_speed: T) -> (T, bool) {
         let v = self.force_gain * force + self.speed_gain * wheel_speed;
         let s = self.supply;

@@ -101,6 +101,11 @@ impl<T: Real> Default for MotorMonitorConfig<T> {
 
 impl<T: Real> MotorMonitorConfig<T> {
     /// Checks the settings.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`], [`Error::NonFinite`] or [`Error::OutOfRange`] naming the first
+    /// setting out of range (`"motor_monitor.window"`).
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.filter, "motor_monitor.filter")?;
         positive(self.drift, "motor_monitor.drift")?;

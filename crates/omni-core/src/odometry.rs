@@ -29,6 +29,7 @@ pub struct Pose<T> {
 }
 
 /// Wraps an angle to `(-pi, pi]`.
+#[must_use]
 pub fn wrap_angle<T: Real>(a: T) -> T {
     let (pi, two_pi) = (T::pi(), T::two_pi());
     // One turn either way is the common case (an angle plus a small change): no division.
@@ -55,6 +56,7 @@ const SERIES_LIMIT: f64 = 0.05;
 /// `|th| < 0.05` rad (50 rad/s at 1 kHz) by their Taylor series to the ninth power, whose
 /// truncation error (below `1e-21` relative) is far under `f64` rounding; beyond, from libm.
 /// Both are accurate in `f32` too: the series has no cancellation.
+#[must_use]
 pub fn se2_coefficients<T: Real>(th: T) -> (T, T) {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     if th.abs() < c(SERIES_LIMIT) {
@@ -77,6 +79,7 @@ pub fn se2_coefficients<T: Real>(th: T) -> (T, T) {
 
 /// The body-frame displacement `(dx, dy, dheading)` after moving with a constant body twist
 /// for `dt` s: the exponential map of SE(2). Exact for any turn rate.
+#[must_use]
 pub fn se2_displacement<T: Real>(twist: &Twist<T>, dt: T) -> (T, T, T) {
     let th = twist.omega * dt;
     let (vx, vy) = (twist.vx * dt, twist.vy * dt);
@@ -147,6 +150,7 @@ impl<T: Real> Heading<T> {
 
 /// A twist given in the world frame (field-relative, as a driver sees the field) turned
 /// into the body frame of a robot with heading `heading`.
+#[must_use]
 pub fn field_to_body<T: Real>(world: &Twist<T>, heading: &Heading<T>) -> Twist<T> {
     let v = heading.to_body(&Vector2::new(world.vx, world.vy));
     Twist::new(v.x, v.y, world.omega)
@@ -154,6 +158,7 @@ pub fn field_to_body<T: Real>(world: &Twist<T>, heading: &Heading<T>) -> Twist<T
 
 /// The body twist that turns at `twist.omega` about `center` (body frame, m) while that point
 /// moves at `(twist.vx, twist.vy)`: the robot's centre then moves at `v - omega x center`.
+#[must_use]
 pub fn about_point<T: Real>(twist: &Twist<T>, center: &Vector2<T>) -> Twist<T> {
     Twist::new(twist.vx + twist.omega * center.y, twist.vy - twist.omega * center.x, twist.omega)
 }

@@ -61,6 +61,21 @@ pub(crate) use pid_fields;
 
 impl<T: Real> PidConfig<T> {
     /// Validated gains: finite, non-negative, `output_limit > 0`.
+    ///
+    /// # Errors
+    ///
+    /// As [`Self::validate`].
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::PidConfig;
+    ///
+    /// let pid = PidConfig::new(25.0_f32, 150.0, 0.0, 0.0, 8.0)?;
+    /// assert_eq!(pid.output_limit, 8.0);
+    /// assert!(PidConfig::new(-25.0_f32, 150.0, 0.0, 0.0, 8.0).is_err()); // positive feedback
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn new(kp: T, ki: T, kd: T, derivative_filter: T, output_limit: T) -> Result<Self, Error> {
         let c = Self { kp, ki, kd, derivative_filter, output_limit };
         c.validate()?;
@@ -69,6 +84,12 @@ impl<T: Real> PidConfig<T> {
 
     /// Checks the gains: finite and non-negative, `output_limit` finite and positive (a
     /// negative gain is positive feedback, a NaN turns the loop off: both are errors).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::OutOfRange`] for a gain or filter constant that is negative or not finite,
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] for an `output_limit` that is not a strictly
+    /// positive number.
     pub fn validate(&self) -> Result<(), Error> {
         self.check(&pid_fields!(""))
     }
@@ -85,6 +106,11 @@ impl<T: Real> PidConfig<T> {
 
     /// A proportional-integral loop with time constant `tau` s: `kp = 1/tau`,
     /// `ki = 1/(4 tau^2)` (critically damped with a first-order plant), no derivative.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] for a `tau` or `output_limit` that is not a
+    /// strictly positive number.
     pub fn pi_with_time_constant(tau: T, output_limit: T) -> Result<Self, Error> {
         let tau = positive(tau, "time constant")?;
         let four: T = nalgebra::convert(4.0);

@@ -91,6 +91,11 @@ pub fn ec45_flat<T: Real>() -> DcMotor<T> {
 }
 
 /// The robot model, the wheels' inertia included ([`Robot::with_wheel_mass`]).
+///
+/// # Errors
+///
+/// None for the constants of this module; the [`Error`] of [`Layout::symmetric4`],
+/// [`Robot::with_alpha`] or [`Robot::with_wheel_mass`] if they were changed to invalid values.
 pub fn small_size_robot<T: Real>() -> Result<Robot<T, 4>, Error> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let layout = Layout::symmetric4(c(PHI_DEG.to_radians()), c(ROBOT_RADIUS))?;
@@ -100,6 +105,25 @@ pub fn small_size_robot<T: Real>() -> Result<Robot<T, 4>, Error> {
 /// A tuned controller for [`small_size_robot`]: decoupled loops with 40 ms (translation)
 /// and 25 ms (rotation) time constants, 4 m/s^2 and 60 rad/s^2, 4 m/s at the rim,
 /// traction limits `mu m g / 4` per wheel, least-energy allocation, 100 ms command timeout.
+///
+/// # Errors
+///
+/// None for [`small_size_robot`]; the [`Error`] of [`traction_limits`] (wheels on one line),
+/// [`MotionLimits::new`] or [`PidConfig::new`] otherwise.
+///
+/// # Examples
+///
+/// ```
+/// use omni_core::presets::{small_size_controller, small_size_robot};
+/// use omni_core::{ControlMode, Controller};
+///
+/// let robot = small_size_robot::<f32>()?;
+/// let mut config = small_size_controller(&robot)?;
+/// config.mode = ControlMode::PerWheel; // start from the preset, change what differs
+/// let controller = Controller::new(robot, config)?;
+/// assert_eq!(controller.config().mode, ControlMode::PerWheel);
+/// # Ok::<(), omni_core::Error>(())
+/// ```
 pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerConfig<T, 4>, Error> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let traction: SVector<T, 4> =

@@ -45,6 +45,22 @@ pub struct SlipConfig<T> {
 
 impl<T: Real> SlipConfig<T> {
     /// Validated settings.
+    ///
+    /// # Errors
+    ///
+    /// As [`Self::validate`].
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::SlipConfig;
+    ///
+    /// // 10 cm/s floor, 12 % threshold, 3 samples on, 10 off, 80 % traction, 3 ms filter.
+    /// let slip = SlipConfig::new(0.1_f32, 0.12, 3, 10, 0.8, 0.003)?;
+    /// assert_eq!(slip, SlipConfig::default());
+    /// assert!(SlipConfig::new(0.1_f32, 0.12, 0, 10, 0.8, 0.003).is_err()); // no debounce
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn new(
         noise_floor: T,
         threshold: T,
@@ -60,6 +76,11 @@ impl<T: Real> SlipConfig<T> {
 
     /// Checks the settings: positive floor and threshold, debounce counts of at least one
     /// sample, a derate in `(0, 1]`, a non-negative filter time constant.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`], [`Error::NonFinite`] or [`Error::OutOfRange`] naming the first
+    /// setting out of range (`"slip.threshold"`).
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.noise_floor, "slip.noise_floor")?;
         positive(self.threshold, "slip.threshold")?;

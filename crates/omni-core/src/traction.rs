@@ -23,6 +23,12 @@ pub const GRAVITY: f64 = 9.80665;
 /// moments `sum N_i x_i = -m h ax`, `sum N_i y_i = -m h ay`. A load that would turn
 /// negative means the wheel lifts: it is set to zero and the others carry the rest
 /// (re-solved once without it). Fails for wheels on one line (no tipping stability).
+///
+/// # Errors
+///
+/// [`Error::NonPositive`] or [`Error::NonFinite`] for a `mass` that is not a strictly positive
+/// number, [`Error::NonFinite`] for a non-finite `com_height` or `acceleration`,
+/// [`Error::RankDeficient`] when all wheels stand on one line.
 pub fn normal_loads<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
@@ -34,6 +40,10 @@ pub fn normal_loads<T: Real, const N: usize>(
 
 /// [`normal_loads`] with some wheels off the floor from the start (`on_floor[i] == false`:
 /// a wheel lifted by a bump or a fault carries nothing).
+///
+/// # Errors
+///
+/// As [`normal_loads`].
 pub fn normal_loads_with<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
@@ -106,6 +116,7 @@ fn solve_loads<T: Real, const N: usize>(
 /// direction of a wheel whose rollers sit at `gamma_i`: the floor passes force only across the
 /// rollers' free direction, i.e. along the roller axis `u_i = cos(gamma) d_i + sin(gamma) a_i`,
 /// whose component along `d_i` is `cos(gamma)` of it. 1 for omni wheels, `1/sqrt 2` for mecanum.
+#[must_use]
 pub fn drive_shares<T: Real, const N: usize>(layout: &Layout<T, N>) -> SVector<T, N> {
     SVector::from_fn(|k, _| layout.wheels().get(k).map_or(T::zero(), |w| real::sin_cos(w.roller_angle).1))
 }
@@ -113,6 +124,11 @@ pub fn drive_shares<T: Real, const N: usize>(layout: &Layout<T, N>) -> SVector<T
 /// Traction limits `mu N_i cos(gamma_i)` (N): the largest rim force (along each wheel's drive
 /// direction) before wheel `i` slips, for the loads of [`normal_loads`] and the rollers'
 /// [`drive_shares`].
+///
+/// # Errors
+///
+/// [`Error::NonPositive`] or [`Error::NonFinite`] for a `mu` that is not a strictly positive
+/// number, and every error of [`normal_loads`].
 pub fn traction_limits<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     mass: T,
@@ -141,6 +157,12 @@ pub struct LoadTransferModel<T: Real, const N: usize> {
 impl<T: Real, const N: usize> LoadTransferModel<T, N> {
     /// The model for a robot of `mass` kg with its centre of mass `com_height` m high and
     /// friction coefficient `mu`.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] for a `mass` or `mu` that is not a strictly
+    /// positive number, [`Error::NonFinite`] for a non-finite `com_height`,
+    /// [`Error::RankDeficient`] when all wheels stand on one line.
     pub fn new(layout: &Layout<T, N>, mass: T, com_height: T, mu: T) -> Result<Self, Error> {
         let (mass, h, mu) = (positive(mass, "mass")?, finite(com_height, "com_height")?, positive(mu, "mu")?);
         // The least-norm loads are linear in the balances (weight, pitch, roll): one column
@@ -159,6 +181,7 @@ impl<T: Real, const N: usize> LoadTransferModel<T, N> {
     }
 
     /// The traction limits (N) during `acceleration` (body frame, the centre of mass's).
+    #[must_use]
     pub fn limits(&self, layout: &Layout<T, N>, acceleration: &Acceleration<T>) -> SVector<T, N> {
         let l = self.at_rest + self.per_acceleration * nalgebra::Vector2::new(acceleration.ax, acceleration.ay);
         if l.iter().all(|x| *x >= T::zero()) {

@@ -10,6 +10,11 @@ use crate::plant::{Input, Params, Plant, WheelFaults};
 use crate::scenario::Scenario;
 
 /// The default robot's plant parameters (symmetric, phi = 30 deg).
+///
+/// # Errors
+///
+/// The [`SimError`] of building the default scenario's model (none for the shipped
+/// defaults).
 pub fn default_params() -> Result<Params<4>, SimError> {
     build::<4>(&Scenario::default()).map(|m| m.plant)
 }
@@ -17,6 +22,10 @@ pub fn default_params() -> Result<Params<4>, SimError> {
 /// Fig. 10: the robot drives forward with the pattern (1,-1,-1,1) from rest, each motor at
 /// voltage `V0 + E`, the back-EMF `E` re-measured every `interval` s (`None`: never, the
 /// plain constant-voltage start). Returns (time, motor speed rad/s) samples every ms.
+///
+/// # Errors
+///
+/// The [`SimError`] of building the default robot's model.
 pub fn fig10(v0: f64, interval: Option<f64>, duration: f64) -> Result<Vec<(f64, f64)>, SimError> {
     let mut plant = Plant::new(default_params()?);
     let pattern = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0);
@@ -102,6 +111,10 @@ fn run_ok(s: &Scenario) -> Result<crate::RunResult, SimError> {
 /// Section 11: the forward acceleration (m/s^2, mean over the first 0.15 s of a step to
 /// 3 m/s with generous controller limits) with all motors and with motor 1 failed from the
 /// start, the traction limits binding. The paper: "only half as fast".
+///
+/// # Errors
+///
+/// The [`SimError`] of building or running the two scenarios.
 pub fn failed_motor_acceleration() -> Result<(f64, f64), SimError> {
     let accel = |failed: bool| -> Result<f64, SimError> {
         let mut s = Scenario::default();
@@ -135,6 +148,11 @@ pub fn failed_motor_acceleration() -> Result<(f64, f64), SimError> {
 /// Section 9: odometry from the logged (measured) wheel speeds of a run, by three
 /// estimators, against the true final pose: (error with the first three wheels only,
 /// error with the projection `D+ m`). Errors are position distances, m.
+///
+/// # Errors
+///
+/// The [`SimError`] of running `s` ([`crate::run()`]), or [`SimError::Invalid`] when `s`
+/// has no `N` wheels.
 pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<(f64, f64), SimError> {
     let r = run_ok(s)?;
     let layout = crate::model::build_layout::<N>(&s.robot.layout)?;

@@ -37,6 +37,10 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// Writes a line chart to `path` (SVG).
+///
+/// # Errors
+///
+/// A message naming `path` when the SVG cannot be drawn or written.
 pub fn line_chart(
     path: &std::path::Path,
     title: &str,
@@ -85,6 +89,10 @@ pub fn line_chart(
 }
 
 /// The four standard figures of a run.
+///
+/// # Errors
+///
+/// A message naming the file when a chart cannot be drawn or written in `out`.
 pub fn run_figures(log: &Log, out: &std::path::Path) -> Result<(), String> {
     let col = |n: &str| log.column(n).unwrap_or(&[]);
     let t = col("t");

@@ -232,6 +232,10 @@ impl Log {
     }
 
     /// Writes the log as CSV.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Io`] naming `path` when the file cannot be created or written.
     pub fn write_csv(&self, path: &std::path::Path) -> Result<(), SimError> {
         let io = |e: std::io::Error| SimError::Io { path: path.into(), source: e };
         let csv_err = |e: csv::Error| SimError::Io { path: path.into(), source: std::io::Error::other(e) };

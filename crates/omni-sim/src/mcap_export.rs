@@ -457,6 +457,12 @@ fn world_scene(run: &RunData, t: f64, path: &[Value]) -> Value {
 }
 
 /// Writes the run as MCAP to `w` (seekable: the summary section indexes the chunks).
+///
+/// # Errors
+///
+/// A message when the geometry is invalid ([`Geometry::validate`]), the summary is not a
+/// JSON object, the log has no finite time column ([`RunData::time`]), or writing to `w`
+/// fails.
 pub fn write_mcap_to<W: Write + Seek>(w: W, run: &RunData) -> Result<W, String> {
     run.geometry.validate()?;
     crate::report::check_summary(run.summary)?;
@@ -665,6 +671,11 @@ pub fn write_mcap_to<W: Write + Seek>(w: W, run: &RunData) -> Result<W, String> 
 }
 
 /// Writes the run as an MCAP file at `path`.
+///
+/// # Errors
+///
+/// A message naming `path` when the file cannot be created or written, and every error
+/// of [`write_mcap_to`].
 pub fn write_mcap(path: &std::path::Path, run: &RunData) -> Result<(), String> {
     let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let buffered = write_mcap_to(std::io::BufWriter::new(file), run)?;
@@ -673,6 +684,11 @@ pub fn write_mcap(path: &std::path::Path, run: &RunData) -> Result<(), String> {
 
 /// The MCAP of a simulator run: [`write_mcap`] with the run's log and summary and the
 /// geometry of the scenario's robot.
+///
+/// # Errors
+///
+/// A message when the scenario's robot cannot be drawn ([`Geometry::from_scenario`]), and
+/// every error of [`write_mcap`].
 pub fn write_run_mcap(
     path: &std::path::Path,
     scenario: &crate::Scenario,

@@ -69,6 +69,11 @@ macro_rules! with_wheel_count {
 }
 
 /// The nominal layout with `N` wheels.
+///
+/// # Errors
+///
+/// [`SimError::Core`] (field `robot.layout`) when omni-core rejects the layout, or
+/// [`SimError::Invalid`] when the layout does not have `N` wheels.
 pub fn build_layout<const N: usize>(spec: &LayoutSpec) -> Result<Layout<f64, N>, SimError> {
     let err = SimError::core("robot.layout");
     // The four-wheel presets become generic wheels (same D; D+ by the general path, which
@@ -230,6 +235,12 @@ fn check(s: &Scenario) -> Result<(), SimError> {
 }
 
 /// Builds both models of the scenario's robot.
+///
+/// # Errors
+///
+/// [`SimError::Invalid`] for a scenario value out of range or inconsistent (naming the
+/// field), [`SimError::Core`] when omni-core rejects the layout, the robot or the
+/// controller's configuration built from it.
 pub fn build<const N: usize>(s: &Scenario) -> Result<Model<N>, SimError> {
     check(s)?;
     let layout = build_layout::<N>(&s.robot.layout)?;

@@ -84,6 +84,10 @@ impl NamedColumns {
     }
 
     /// Adds (or replaces) a column. Every column must be as long as the first one.
+    ///
+    /// # Errors
+    ///
+    /// A message naming the column when `values` is not as long as the columns already there.
     pub fn push(&mut self, name: &str, values: Vec<f64>) -> Result<(), String> {
         if let Some(first) = self.columns.first()
             && first.len() != values.len()
@@ -147,6 +151,11 @@ fn wheels_of<const N: usize>(scenario: &Scenario) -> Result<Vec<WheelGeometry>, 
 impl Geometry {
     /// The geometry of the scenario's robot (3 to 8 wheels), from the same layout the
     /// simulator builds.
+    ///
+    /// # Errors
+    ///
+    /// A message when the scenario's layout cannot be built or has fewer than 3 or more than 8
+    /// wheels, or the geometry is invalid ([`Self::validate`]).
     pub fn from_scenario(scenario: &Scenario) -> Result<Self, String> {
         let wheels = match crate::model::wheel_count(&scenario.robot.layout) {
             3 => wheels_of::<3>(scenario)?,
@@ -163,6 +172,11 @@ impl Geometry {
     }
 
     /// Checks that there is a wheel, that every number is finite and the wheel radius positive.
+    ///
+    /// # Errors
+    ///
+    /// A message saying what is wrong: no wheels, a wheel radius that is not a positive
+    /// number, or a non-finite number of a wheel.
     pub fn validate(&self) -> Result<(), String> {
         if self.wheels.is_empty() {
             return Err("geometry: no wheels".into());
@@ -261,6 +275,10 @@ pub struct RunData<'a> {
 
 impl<'a> RunData<'a> {
     /// The time column, s (required, at least one row).
+    ///
+    /// # Errors
+    ///
+    /// A message when the log has no column `t`, no rows, or a non-finite time.
     pub fn time(&self) -> Result<&'a [f64], String> {
         let t = self.columns.column("t").ok_or("the log has no column t")?;
         if t.is_empty() {
@@ -723,6 +741,10 @@ fn events(run: &RunData, t: &[f64]) -> Value {
 }
 
 /// Checks that `summary` is the text of a JSON object.
+///
+/// # Errors
+///
+/// A message when `summary` is not JSON or not a JSON object.
 pub fn check_summary(summary: &str) -> Result<(), String> {
     match serde_json::from_str::<Value>(summary) {
         Ok(Value::Object(_)) => Ok(()),
@@ -732,6 +754,11 @@ pub fn check_summary(summary: &str) -> Result<(), String> {
 }
 
 /// The data the page embeds: the text of a JSON object (see the module's documentation).
+///
+/// # Errors
+///
+/// A message when the geometry is invalid, the summary is not a JSON object, or the log
+/// has no finite time column.
 pub fn report_data(run: &RunData) -> Result<String, String> {
     run.geometry.validate()?;
     check_summary(run.summary)?;
@@ -822,6 +849,10 @@ const CSP: &str = "default-src 'none'; script-src 'unsafe-inline'; style-src 'un
                    base-uri 'none'; form-action 'none'";
 
 /// The whole page.
+///
+/// # Errors
+///
+/// As [`report_data`].
 pub fn html(run: &RunData) -> Result<String, String> {
     let data = script_safe(&report_data(run)?);
     let title = html_escape(&format!("omni-sim replay: {}", run.scenario.name));
@@ -841,12 +872,21 @@ pub fn html(run: &RunData) -> Result<String, String> {
 }
 
 /// Writes the page to `path`.
+///
+/// # Errors
+///
+/// A message naming `path` when the file cannot be written, and every error of [`html`].
 pub fn write_html(path: &std::path::Path, run: &RunData) -> Result<(), String> {
     std::fs::write(path, html(run)?).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The report of a simulator run: [`write_html`] with the run's log and summary and the
 /// geometry of the scenario's robot.
+///
+/// # Errors
+///
+/// A message when the scenario's robot cannot be drawn ([`Geometry::from_scenario`]), and
+/// every error of [`write_html`].
 pub fn write_run_html(path: &std::path::Path, scenario: &Scenario, result: &crate::RunResult) -> Result<(), String> {
     let geometry = Geometry::from_scenario(scenario)?;
     let summary = serde_json::to_string(&result.summary).map_err(|e| e.to_string())?;

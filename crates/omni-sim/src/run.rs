@@ -34,6 +34,24 @@ pub struct RunResult {
 }
 
 /// Runs a scenario; `progress` is called with the fraction done now and then.
+///
+/// # Errors
+///
+/// [`SimError::Invalid`] for a scenario value out of range or inconsistent (naming the
+/// field), [`SimError::Core`] when omni-core rejects the robot or controller built from it.
+///
+/// # Examples
+///
+/// ```
+/// let mut scenario = omni_sim::Scenario::demo();
+/// scenario.sim.duration = 0.1;
+/// let result = omni_sim::run(&scenario, &mut |_| {})?;
+/// assert!(result.summary.energy_balance_error_j.abs() < 1e-6);
+///
+/// scenario.sim.step = -1.0;
+/// assert!(omni_sim::run(&scenario, &mut |_| {}).is_err());
+/// # Ok::<(), omni_sim::SimError>(())
+/// ```
 pub fn run(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
     crate::with_wheel_count!(wheel_count(&s.robot.layout), N => run_n::<N>(s, progress))
 }

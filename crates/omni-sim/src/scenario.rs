@@ -512,11 +512,31 @@ pub const DEFAULT_STEP: f64 = 1e-3;
 
 impl Scenario {
     /// Parses TOML; errors name the line and column.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Parse`] with the line and column of the first TOML or scenario error.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_sim::Scenario;
+    ///
+    /// let s = Scenario::from_toml("name = 'stand still'\n[sim]\nduration = 0.5\n")?;
+    /// assert_eq!(s.sim.duration, 0.5);
+    /// assert!(Scenario::from_toml("[sim]\nduration = 'long'").is_err());
+    /// # Ok::<(), omni_sim::SimError>(())
+    /// ```
     pub fn from_toml(text: &str) -> Result<Self, SimError> {
         toml::from_str(text).map_err(|e| SimError::Parse { path: None, message: e.to_string() })
     }
 
     /// Reads and parses a TOML file.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Io`] when the file cannot be read, [`SimError::Parse`] (with the file, line
+    /// and column) when it is not a valid scenario.
     pub fn load(path: &std::path::Path) -> Result<Self, SimError> {
         let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.into(), source })?;
         toml::from_str(&text).map_err(|e| SimError::Parse { path: Some(path.into()), message: e.to_string() })
