@@ -7,6 +7,9 @@
 #![no_std]
 #![no_main]
 
+mod checksum;
+mod stored_config;
+
 use core::panic::PanicInfo;
 
 use cortex_m::peripheral::SYST;
@@ -190,6 +193,7 @@ fn main() -> ! {
     } else {
         failures += 1;
     }
+    failures += checksum::run() + stored_config::run();
     if failures == 0 {
         hprintln!("all checks passed");
         debug::exit(debug::EXIT_SUCCESS);
