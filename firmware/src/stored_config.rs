@@ -1,24 +1,29 @@
-//! A controller configuration stored as bytes and read back, as firmware keeps its tuning
-//! in flash: omni-core's feature `serde` with postcard (no_std, no allocation). The preset
-//! configuration is written into a byte buffer, read back, compared field by field with
-//! the original and used to build a controller; an out-of-range copy (a negative
-//! wheel-speed limit) must be refused on load, because deserialising validates.
+//! A controller configuration stored as bytes in flash and read back, as firmware keeps its
+//! tuning: omni-core's feature `serde` with postcard (no_std, no allocation). `build.rs`
+//! serialises the preset configuration on the host, as a configuration tool would; the
+//! bytes are linked into flash (`STORED`), and this program deserialises them, checks them
+//! field by field against the preset computed here on the target, and builds a controller
+//! from them. A copy with a negative wheel-speed limit must be refused on load, because
+//! deserialising validates. The firmware only reads (postcard's serialiser keeps bounds
+//! checks, that is, panic paths, that a reader does not need).
 
 use cortex_m_semihosting::hprintln;
 use omni_core::presets::{small_size_controller, small_size_robot};
 use omni_core::{Controller, ControllerConfig};
 
-/// Room for one stored configuration (the four-wheel preset takes about 250 bytes).
-const PAGE: usize = 1024;
+/// The stored configuration, in flash.
+static STORED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/config.postcard"));
+/// The same with `limits.max_wheel_speed` negated.
+static STORED_OUT_OF_RANGE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/config-out-of-range.postcard"));
 
 /// Runs the checks; returns the number that failed.
 pub fn run() -> u32 {
     match check() {
-        Ok(len) => {
+        Ok(()) => {
             hprintln!(
-                "stored configuration: {} bytes of postcard, read back equal, accepted by Controller::new; \
-                 an out-of-range copy refused on load",
-                len
+                "stored configuration: {} bytes of postcard written on the host, read from flash equal to the \
+                 preset computed here, accepted by Controller::new; an out-of-range copy refused on load",
+                STORED.len()
             );
             0
         }
@@ -29,22 +34,16 @@ pub fn run() -> u32 {
     }
 }
 
-fn check() -> Result<usize, &'static str> {
+fn check() -> Result<(), &'static str> {
     let robot = small_size_robot::<f32>().map_err(|_| "robot")?;
-    let config = small_size_controller(&robot).map_err(|_| "config")?;
-    let mut page = [0xFFu8; PAGE]; // erased flash reads as 0xFF
-    let len = postcard::to_slice(&config, &mut page).map_err(|_| "serialise")?.len();
-    let back: ControllerConfig<f32, 4> =
-        postcard::from_bytes(page.get(..len).ok_or("length")?).map_err(|_| "deserialise")?;
-    if back != config {
-        return Err("the configuration read back differs");
+    let preset = small_size_controller(&robot).map_err(|_| "config")?;
+    let stored: ControllerConfig<f32, 4> = postcard::from_bytes(STORED).map_err(|_| "deserialise")?;
+    if stored != preset {
+        return Err("the configuration read back differs from the preset");
     }
-    Controller::new(robot, back).map_err(|_| "Controller::new refused the stored configuration")?;
-    let mut bad = config;
-    bad.limits.max_wheel_speed = -bad.limits.max_wheel_speed;
-    let bad_len = postcard::to_slice(&bad, &mut page).map_err(|_| "serialise")?.len();
-    if postcard::from_bytes::<ControllerConfig<f32, 4>>(page.get(..bad_len).ok_or("length")?).is_ok() {
+    Controller::new(robot, stored).map_err(|_| "Controller::new refused the stored configuration")?;
+    if postcard::from_bytes::<ControllerConfig<f32, 4>>(STORED_OUT_OF_RANGE).is_ok() {
         return Err("an out-of-range configuration was accepted on load");
     }
-    Ok(len)
+    Ok(())
 }

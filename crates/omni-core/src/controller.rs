@@ -294,7 +294,7 @@ pub struct ControllerConfig<T: Real, const N: usize> {
     /// How forces are allocated.
     pub allocation: AllocationMode,
     /// The drives, in wheel order.
-    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
+    #[cfg_attr(feature = "serde", serde(serialize_with = "crate::serde_impls::serialize_array"))]
     pub motors: [DcMotor<T>; N],
     /// Slip monitor settings.
     pub slip: SlipConfig<T>,

@@ -13,9 +13,20 @@
 //!
 //! When a field is added to one of these types, the conversions below stop compiling until
 //! it is added to the twin as well.
+//!
+//! `[DcMotor<T>; N]` for any `N` (serde implements arrays up to 32 elements only) goes
+//! through [`serialize_array`] and [`deserialize_array`] below, a tuple of `N` elements as
+//! serde writes arrays. They are written here rather than taken from serde-big-array,
+//! whose deserialiser unwraps an `Option` and uses `unsafe`: these have neither, so a
+//! firmware that loads its configuration keeps no panic path from them.
+
+use core::fmt;
+use core::marker::PhantomData;
 
 use nalgebra::SVector;
-use serde::Deserialize;
+use serde::de::{self, SeqAccess, Visitor};
+use serde::ser::SerializeTuple;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::allocation::AllocationMode;
 use crate::controller::{ControlMode, ControllerConfig, LoadTransfer, Plausibility};
@@ -110,7 +121,7 @@ impl<T: Real> TryFrom<SlipConfigUnchecked<T>> for SlipConfig<T> {
 }
 
 /// An unchecked [`DcMotor`].
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone, Copy)]
 #[serde(rename = "DcMotor")]
 pub(crate) struct DcMotorUnchecked<T> {
     resistance: T,
@@ -257,7 +268,7 @@ pub(crate) struct ControllerConfigUnchecked<T: Real, const N: usize> {
     traction_limits: SVector<T, N>,
     load_transfer: Option<LoadTransfer<T>>,
     allocation: AllocationMode,
-    #[serde(with = "serde_big_array::BigArray")]
+    #[serde(deserialize_with = "deserialize_array")]
     motors: [DcMotorUnchecked<T>; N],
     slip: SlipConfigUnchecked<T>,
     command_timeout: T,
@@ -307,5 +318,78 @@ impl<T: Real, const N: usize> TryFrom<ControllerConfigUnchecked<T, N>> for Contr
         };
         c.validate()?;
         Ok(c)
+    }
+}
+
+/// Serialises an array of any length as a tuple (as serde does up to 32 elements).
+pub(crate) fn serialize_array<S: Serializer, X: Serialize, const N: usize>(
+    array: &[X; N],
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    let mut tuple = serializer.serialize_tuple(N)?;
+    for x in array {
+        tuple.serialize_element(x)?;
+    }
+    tuple.end()
+}
+
+/// Deserialises what [`serialize_array`] wrote: exactly `N` elements.
+pub(crate) fn deserialize_array<'de, D: Deserializer<'de>, X: Deserialize<'de> + Copy, const N: usize>(
+    deserializer: D,
+) -> Result<[X; N], D::Error> {
+    struct ArrayVisitor<X, const N: usize>(PhantomData<X>);
+
+    impl<'de, X: Deserialize<'de> + Copy, const N: usize> Visitor<'de> for ArrayVisitor<X, N> {
+        type Value = [X; N];
+
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "an array of {N} elements")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[X; N], A::Error> {
+            let mut read = [None; N];
+            for (k, slot) in read.iter_mut().enumerate() {
+                *slot = Some(seq.next_element()?.ok_or_else(|| de::Error::invalid_length(k, &self))?);
+            }
+            // Every slot is filled now (the loop returned otherwise).
+            let Some(Some(first)) = read.first().copied() else {
+                return Err(de::Error::invalid_length(0, &self));
+            };
+            let mut array = [first; N];
+            for (x, r) in array.iter_mut().zip(read) {
+                if let Some(r) = r {
+                    *x = r;
+                }
+            }
+            Ok(array)
+        }
+    }
+
+    deserializer.deserialize_tuple(N, ArrayVisitor::<X, N>(PhantomData))
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use std::string::ToString;
+
+    use super::*;
+
+    #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+    struct Long {
+        #[serde(serialize_with = "serialize_array", deserialize_with = "deserialize_array")]
+        values: [u16; 40],
+    }
+
+    #[test]
+    fn arrays_longer_than_32_round_trip_and_a_wrong_length_is_refused() {
+        let long = Long { values: core::array::from_fn(|k| k as u16 * 3) };
+        let json = serde_json::to_string(&long).unwrap();
+        assert_eq!(serde_json::from_str::<Long>(&json).unwrap(), long);
+        let bytes = postcard::to_allocvec(&long).unwrap();
+        assert_eq!(postcard::from_bytes::<Long>(&bytes).unwrap(), long);
+        let short = json.replace(",117]", "]");
+        let err = serde_json::from_str::<Long>(&short).unwrap_err().to_string();
+        assert!(err.contains("invalid length 39, expected an array of 40 elements"), "{err}");
     }
 }

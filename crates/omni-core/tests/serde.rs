@@ -160,6 +160,11 @@ fn an_out_of_range_configuration_fails_to_load_and_names_the_field() {
         (&["command_timeout"], 0.0.into(), "command_timeout"),
         (&["translation_every"], 0.into(), "translation_every"),
     ];
+    // Three motors for four wheels.
+    let mut v = serde_json::to_value(config::<f64>()).unwrap();
+    v["motors"].as_array_mut().unwrap().pop();
+    let err = serde_json::from_value::<ControllerConfig<f64, 4>>(v).unwrap_err().to_string();
+    assert!(err.contains("invalid length 3, expected an array of 4 elements"), "{err}");
     for (path, value, want) in cases {
         let json = json_with(path, value.clone());
         let err = serde_json::from_str::<ControllerConfig<f64, 4>>(&json).unwrap_err().to_string();
