@@ -37,6 +37,13 @@ use crate::wheel::Wheel;
 /// Settings of the calibration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::CalibrationConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct CalibrationConfig<T> {
     /// The memory of the least squares, samples (forgetting factor `1 - 1/memory`).
     pub memory: T,
@@ -58,6 +65,11 @@ impl<T: Real> Default for CalibrationConfig<T> {
 
 impl<T: Real> CalibrationConfig<T> {
     /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`], [`Error::NonFinite`] or [`Error::NonPositive`] naming the first setting
+    /// that is out of range
+    /// (`calibration.memory` below 1, a speed or noise not positive).
     pub fn validate(&self) -> Result<(), Error> {
         in_range(self.memory, "calibration.memory", 1.0, f64::INFINITY)?;
         positive(self.min_speed, "calibration.min_speed")?;
@@ -125,6 +137,9 @@ fn bounded<T: Real>(theta: Vector2<T>) -> Vector2<T> {
 
 impl<T: Real, const N: usize> WheelCalibration<T, N> {
     /// A calibration of `layout`'s wheels, starting from the nominal geometry.
+    ///
+    /// # Errors
+    /// The configuration's error if it does not validate ([`CalibrationConfig::validate`]).
     pub fn new(layout: &Layout<T, N>, config: CalibrationConfig<T>) -> Result<Self, Error> {
         config.validate()?;
         let big: T = nalgebra::convert(1.0);
@@ -241,6 +256,9 @@ impl<T: Real, const N: usize> WheelCalibration<T, N> {
 
     /// The layout with the drive directions corrected by the estimated offsets (the radius
     /// scales belong to the motors' wheel radius, see [`Self::radius_scales`]).
+    ///
+    /// # Errors
+    /// [`Error::RankDeficient`] if the corrected drive directions cannot produce every motion.
     pub fn corrected_layout(&self, layout: &Layout<T, N>) -> Result<Layout<T, N>, Error> {
         let mut wheels = *layout.wheels();
         for (k, w) in wheels.iter_mut().enumerate() {
@@ -294,6 +312,10 @@ pub struct ReferenceWindow<T: Real, const N: usize, const H: usize> {
 impl<T: Real, const N: usize, const H: usize> ReferenceWindow<T, N, H> {
     /// Windows of at least `window` seconds; `H` wheel samples of history (at least the
     /// pose sensor's latency plus one frame period; 2 or more).
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] or [`Error::NonPositive`] (`calibration.window`) if `window` is not finite and
+    /// positive, [`Error::OutOfRange`] (`calibration.history`) if `H` is below 2.
     pub fn new(window: T) -> Result<Self, Error> {
         positive(window, "calibration.window")?;
         in_range(nalgebra::convert::<f64, T>(H as f64), "calibration.history", 2.0, f64::INFINITY)?;

@@ -24,7 +24,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::error::{Error, in_range, positive};
+use crate::error::{Error, finite, in_range, positive};
 use crate::layout::Layout;
 use crate::motion::Twist;
 use crate::odometry::{Heading, Pose, se2_coefficients, wrap_angle};
@@ -38,6 +38,13 @@ type Cov<T> = SMatrix<T, S, S>;
 /// Noise levels and the slip weighting, as standard deviations.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::EstimatorConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct EstimatorConfig<T> {
     /// Wheel speed noise, m/s (encoder quantisation: one tick per period over sqrt 6).
     pub wheel_speed: T,
@@ -104,6 +111,10 @@ impl<T: Real> Default for EstimatorConfig<T> {
 
 impl<T: Real> EstimatorConfig<T> {
     /// Checks that every level is finite and positive (the derate at least 1).
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`], [`Error::NonFinite`] or [`Error::NonPositive`] naming the first
+    /// level that is out of range.
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.wheel_speed, "estimator.wheel_speed")?;
         in_range(self.wheel_speed_relative, "estimator.wheel_speed_relative", 0.0, f64::INFINITY)?;
@@ -182,6 +193,11 @@ pub struct PoseEstimator<T: Real, const N: usize, const H: usize = 48> {
 impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     /// An estimator for `layout` starting at `pose` (known to `position_std` m and
     /// `heading_std` rad), at rest.
+    ///
+    /// # Errors
+    /// The configuration's error ([`EstimatorConfig::validate`]), or
+    /// [`Error::OutOfRange`] if a standard deviation is negative or not finite,
+    /// [`Error::NonFinite`] if a coordinate of the pose is.
     pub fn new(
         layout: &Layout<T, N>,
         config: EstimatorConfig<T>,
@@ -192,6 +208,9 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         config.validate()?;
         in_range(position_std, "position_std", 0.0, f64::INFINITY)?;
         in_range(heading_std, "heading_std", 0.0, f64::INFINITY)?;
+        finite(pose.x, "pose.x")?;
+        finite(pose.y, "pose.y")?;
+        finite(pose.heading, "pose.heading")?;
         let mut x = State::zeros();
         x[0] = pose.x;
         x[1] = pose.y;

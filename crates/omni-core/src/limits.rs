@@ -15,6 +15,7 @@ use crate::real::{self, Real};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Priority {
     /// Scale the whole twist (translation and rotation together): the path's curvature is kept.
     #[default]
@@ -28,6 +29,13 @@ pub enum Priority {
 /// Motion limits of the commanded (reference) twist.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::MotionLimitsUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct MotionLimits<T> {
     /// Largest translational acceleration (norm of `(ax, ay)`), m/s^2.
     pub max_acceleration: T,
@@ -44,6 +52,22 @@ pub struct MotionLimits<T> {
 
 impl<T: Real> MotionLimits<T> {
     /// Validated limits (all strictly positive).
+    ///
+    /// # Errors
+    ///
+    /// As [`Self::validate`].
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use omni_core::{MotionLimits, Priority};
+    ///
+    /// // 4 m/s^2, 60 rad/s^2, no jerk limit, 4 m/s at the rim.
+    /// let limits = MotionLimits::new(4.0_f32, 60.0, None, 4.0, Priority::Uniform)?;
+    /// assert_eq!(limits.max_wheel_speed, 4.0);
+    /// assert!(MotionLimits::new(4.0_f32, 60.0, None, -4.0, Priority::Uniform).is_err());
+    /// # Ok::<(), omni_core::Error>(())
+    /// ```
     pub fn new(
         max_acceleration: T,
         max_angular_acceleration: T,
@@ -58,6 +82,11 @@ impl<T: Real> MotionLimits<T> {
 
     /// Checks that every limit is finite and strictly positive (a negative wheel-speed limit
     /// would drive backwards, a NaN would turn the limit off).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`] or [`Error::NonFinite`] naming the first limit that is not a
+    /// strictly positive number.
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.max_acceleration, "limits.max_acceleration")?;
         positive(self.max_angular_acceleration, "limits.max_angular_acceleration")?;
@@ -87,6 +116,7 @@ fn uniform_factor<T: Real>(change: &Vector3<T>, max_translation: T, max_rotation
 /// Scales `twist` so that no wheel of `layout` exceeds `max_wheel_speed` m/s, by the rule of
 /// `priority`. Returns the limited twist and the factor applied to the part that gave way
 /// (1 when nothing was limited).
+#[must_use]
 pub fn desaturate<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     twist: &Twist<T>,

@@ -42,6 +42,13 @@ use crate::real::Real;
 /// Settings of the [`MotorMonitor`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::MotorMonitorConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct MotorMonitorConfig<T> {
     /// Time constant of the velocity observer and of the filter after it, s.
     pub filter: T,
@@ -94,6 +101,11 @@ impl<T: Real> Default for MotorMonitorConfig<T> {
 
 impl<T: Real> MotorMonitorConfig<T> {
     /// Checks the settings.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::NonPositive`], [`Error::NonFinite`] or [`Error::OutOfRange`] naming the first
+    /// setting out of range (`"motor_monitor.window"`).
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.filter, "motor_monitor.filter")?;
         positive(self.drift, "motor_monitor.drift")?;
@@ -127,6 +139,15 @@ impl<T: Real> MotorMonitorConfig<T> {
 
 /// What the monitor concluded this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: nalgebra::Scalar + serde::Serialize",
+        deserialize = "T: nalgebra::Scalar + serde::Deserialize<'de>"
+    ))
+)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MotorStatus<T> {
     /// The acceleration the model misses (filtered, drift removed), m/s^2 (rotation times R).
     pub residual: Vector3<T>,

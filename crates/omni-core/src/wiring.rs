@@ -30,6 +30,13 @@ use crate::real::Real;
 /// Settings of the self-test.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        try_from = "crate::serde_impls::WiringTestConfigUnchecked<T>",
+        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+    )
+)]
 pub struct WiringTestConfig<T> {
     /// The pushing motor's voltage, V.
     pub voltage: T,
@@ -55,6 +62,10 @@ impl<T: Real> WiringTestConfig<T> {
     }
 
     /// Checks that every setting is finite and positive.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] or [`Error::NonPositive`] naming the first setting that is not
+    /// finite and positive.
     pub fn validate(&self) -> Result<(), Error> {
         positive(self.voltage, "wiring.voltage")?;
         positive(self.push, "wiring.push")?;
@@ -149,6 +160,9 @@ pub struct WiringTest<T: Real, const N: usize> {
 
 impl<T: Real, const N: usize> WiringTest<T, N> {
     /// A test starting now.
+    ///
+    /// # Errors
+    /// The configuration's error ([`WiringTestConfig::validate`]).
     pub fn new(config: WiringTestConfig<T>) -> Result<Self, Error> {
         config.validate()?;
         Ok(Self {
