@@ -87,16 +87,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     // Section 11.
-    println!("\n## Section 11: driving on without motor 1");
+    println!("\n## Section 11: driving on without motor 0 (the paper's motor 1)");
     let (all, without) = failed_motor_acceleration()?;
     println!(
-        "forward acceleration at the traction limit: 4 motors {all:.2} m/s^2, motor 1 failed {without:.2} m/s^2 (ratio {:.2})",
+        "forward acceleration at the traction limit: 4 motors {all:.2} m/s^2, motor 0 failed {without:.2} m/s^2 (ratio {:.2})",
         without / all
     );
     let s = Scenario::load(std::path::Path::new("scenarios/motor_failure.toml"))?;
     let r = run(&s, &mut |_| {})?;
     println!(
-        "square with motor 1 failing at 1 s: cross-track RMS {:.4} m, max {:.4} m, final position error {:.4} m, {}",
+        "square with motor 0 failing at 1 s: cross-track RMS {:.4} m, max {:.4} m, final position error {:.4} m, {}",
         r.summary.tracking_rms,
         r.summary.tracking_max,
         r.summary.final_position_error_m,

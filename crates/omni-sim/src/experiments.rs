@@ -109,7 +109,7 @@ fn run_ok(s: &Scenario) -> Result<crate::RunResult, SimError> {
 }
 
 /// Section 11: the forward acceleration (m/s^2, mean over the first 0.15 s of a step to
-/// 3 m/s with generous controller limits) with all motors and with motor 1 failed from the
+/// 3 m/s with generous controller limits) with all motors and with motor 0 (the paper's motor 1) failed from the
 /// start, the traction limits binding. The paper: "only half as fast".
 ///
 /// # Errors

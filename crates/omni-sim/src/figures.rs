@@ -129,6 +129,6 @@ pub fn run_figures(log: &Log, out: &std::path::Path) -> Result<(), String> {
         names.push((format!("force_cmd_{k}"), format!("wheel {} force", k + 1)));
     }
     let mut series: Vec<Series> = names.iter().map(|(n, l)| Series { label: l.clone(), x: t, y: col(n) }).collect();
-    series.push(Series { label: "traction limit, wheel 1".into(), x: t, y: col("traction_limit_0") });
+    series.push(Series { label: "traction limit, wheel 0".into(), x: t, y: col("traction_limit_0") });
     line_chart(&out.join("forces.svg"), "commanded wheel forces and the traction limit", "t (s)", "N", &series, false)
 }

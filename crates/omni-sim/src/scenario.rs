@@ -591,11 +591,11 @@ impl Scenario {
     }
 
     /// The built-in demo: the default robot drives a 1 m square while turning a quarter turn
-    /// per side, crosses a low-friction patch, and loses motor 1 half way.
+    /// per side, crosses a low-friction patch, and loses motor 0 half way.
     pub fn demo() -> Self {
         let wp = |x: f64, y: f64, h: f64| WaypointSpec { x, y, heading_deg: h };
         Self {
-            name: "demo: square while turning, low-friction patch, motor 1 fails at 6 s".into(),
+            name: "demo: square while turning, low-friction patch, motor 0 fails at 6 s".into(),
             floor: FloorSpec {
                 patches: vec![PatchSpec { x_min: 0.4, x_max: 0.7, y_min: -0.2, y_max: 0.2, mu: 0.15 }],
                 ..FloorSpec::default()

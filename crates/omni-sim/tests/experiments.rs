@@ -39,7 +39,7 @@ fn slip_detection_and_odometry() {
     assert_eq!(patch.false_alarms, 0);
     let six = run(&scenario("six_wheels.toml"), &mut |_| {}).unwrap();
     assert_eq!(six.summary.slip_detected, six.summary.slip_events);
-    assert!(six.log.column("slip_wheel").unwrap().contains(&1.0), "wheel 2 (index 1) named");
+    assert!(six.log.column("slip_wheel").unwrap().contains(&1.0), "wheel 1 (at 90 degrees) named");
     let mut clean = Scenario::demo();
     clean.floor.patches.clear();
     clean.faults.clear();
