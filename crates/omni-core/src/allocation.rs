@@ -92,7 +92,7 @@ fn plane_tolerance<T: Real>() -> T {
 impl<T: Real, const N: usize> Facets<T, N> {
     fn new(c: &SMatrix<T, 3, N>, healthy: &[bool; N]) -> Self {
         let tol = plane_tolerance::<T>();
-        let length = SVector::<T, N>::from_fn(|k, _| real::sqrt(c.column(k).norm_squared()));
+        let length = SVector::<T, N>::from_fn(|k, _| real::sqrt(real::column(c, k).norm_squared()));
         let mut pair = [[None; N]; N];
         let mut dots = [[SVector::<T, N>::zeros(); N]; N];
         for (i, (row, drow)) in pair.iter_mut().zip(dots.iter_mut()).enumerate() {
@@ -102,11 +102,11 @@ impl<T: Real, const N: usize> Facets<T, N> {
                 else {
                     continue;
                 };
-                let n = c.column(i).cross(&c.column(j));
+                let n = real::column(c, i).cross(&real::column(c, j));
                 let len = real::sqrt(n.norm_squared());
                 if hi && hj && len > tol * li * lj {
                     let n = n / len;
-                    *dslot = SVector::<T, N>::from_fn(|k, _| n.dot(&c.column(k)));
+                    *dslot = SVector::<T, N>::from_fn(|k, _| n.dot(&real::column(c, k)));
                     *slot = Some(n);
                 }
             }
@@ -271,7 +271,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
             }
             if k != i && k != j && d.abs() > tol * *len {
                 *uk = if *d * side > T::zero() { t } else { -t };
-                residual -= self.c.column(k) * (*uk * limits.get(k).copied().unwrap_or_else(T::zero));
+                residual -= real::column(&self.c, k) * (*uk * limits.get(k).copied().unwrap_or_else(T::zero));
             } else {
                 *fk = true;
             }
@@ -280,7 +280,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         residual -= n * n.dot(&residual);
         let mut best: Option<(T, usize, Vector3<T>)> = None;
         for (k, _) in free.iter().enumerate().filter(|(_, fr)| **fr) {
-            let m = n.cross(&self.c.column(k));
+            let m = n.cross(&real::column(&self.c, k));
             let support = self.support(&m, limits, &free);
             if support > T::zero() {
                 let value = m.dot(&residual).abs() / support;
@@ -296,7 +296,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
             for (k, ((uk, fk), (len, l))) in
                 u.iter_mut().zip(free.iter_mut()).zip(f.length.iter().zip(limits.iter())).enumerate()
             {
-                let ck = self.c.column(k);
+                let ck = real::column(&self.c, k);
                 let along = m.dot(&ck);
                 // |m . c_k| > tol |m| |c_k|, squared: no square root.
                 if *fk && k != edge && along * along > tol * tol * m_len2 * *len * *len {
@@ -309,13 +309,13 @@ impl<T: Real, const N: usize> Allocator<T, N> {
             }
             residual -= self.c * assigned;
             // Level 1: the rest is parallel to the edge's column: one magnitude for all.
-            let e = self.c.column(edge).into_owned();
+            let e = real::column(&self.c, edge);
             let support = self.support(&e, limits, &free);
             if support > T::zero() {
                 let alpha = e.dot(&residual) / support;
                 for (k, (uk, fk)) in u.iter_mut().zip(free.iter()).enumerate() {
                     if *fk {
-                        let d = e.dot(&self.c.column(k));
+                        let d = e.dot(&real::column(&self.c, k));
                         *uk = if d >= T::zero() { alpha } else { -alpha };
                     }
                 }

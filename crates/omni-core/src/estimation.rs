@@ -547,7 +547,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let mut ph = SVector::<T, S>::zeros();
         for (j, hj) in h.iter().enumerate() {
             if *hj != T::zero() {
-                ph += self.p.column(j) * *hj;
+                ph += crate::real::column(&self.p, j) * *hj;
             }
         }
         let s = h.dot(&ph) + r;

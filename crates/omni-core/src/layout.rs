@@ -221,7 +221,7 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// reproducible.
     #[must_use]
     pub fn kernel_vector(&self, k: usize) -> Option<SVector<T, N>> {
-        (k < N - 3).then(|| self.kernel.column(k).into_owned())
+        (k < N - 3).then(|| real::column(&self.kernel, k))
     }
 
     /// Wheel speeds (m/s) for a twist: `m = D v`.
@@ -465,24 +465,25 @@ fn orthonormal_columns<T: Real, const N: usize>(p: &SMatrix<T, N, N>, count: usi
     let mut basis = SMatrix::<T, N, N>::zeros();
     for k in 0..count {
         let (best, norm) = (0..N)
-            .map(|j| (j, real::sqrt(rest.column(j).norm_squared())))
+            .map(|j| (j, real::sqrt(real::column(&rest, j).norm_squared())))
             .fold((0, T::zero()), |acc, c| if c.1 > acc.1 { c } else { acc });
         if norm <= T::zero() {
             break;
         }
-        let mut v = rest.column(best) / norm;
+        let mut v = real::column(&rest, best) / norm;
         let tiny = nalgebra::convert::<f64, T>(0.5 / N as f64);
         if let Some(first) = v.iter().copied().find(|x| x.abs() > tiny)
             && first < T::zero()
         {
             v.neg_mut();
         }
-        for j in 0..N {
-            let c = v.dot(&rest.column(j));
-            let mut col = rest.column_mut(j);
+        for mut col in rest.column_iter_mut() {
+            let c = v.dot(&col);
             col.axpy(-c, &v, T::one());
         }
-        basis.set_column(k, &v);
+        if let Some(mut b) = basis.column_iter_mut().nth(k) {
+            b.copy_from(&v);
+        }
     }
     basis
 }

@@ -269,7 +269,7 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
             let [ah, hh, hr] = &mut self.own;
             for (k, (col, f)) in self.columns.column_iter().zip(self.force[1].iter()).enumerate() {
                 let ok = healthy.get(k).copied().unwrap_or(false);
-                let h = col * (-*f);
+                let h = col.map(|x| x * -*f);
                 let x = if ok { [ga.dot(&h), h.norm_squared(), h.dot(&change)] } else { [T::zero(); 3] };
                 let sums = [ah.get_mut(k), hh.get_mut(k), hr.get_mut(k)];
                 let mut own = [T::zero(); 3];

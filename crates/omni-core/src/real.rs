@@ -16,7 +16,7 @@
 //! The control step ([`crate::Controller::step`]) uses only [`sqrt`]: no trigonometry runs
 //! per tick (see [`crate::odometry`]).
 
-use nalgebra::{RealField, SVector};
+use nalgebra::{RealField, SMatrix, SVector};
 
 /// A scalar omni-core computes in: `f32` or `f64`.
 ///
@@ -165,4 +165,12 @@ pub fn norm_robust<T: Real, const K: usize>(v: &SVector<T, K>) -> T {
         let big = v.amax();
         if big.is_finite() && big > T::zero() { big * norm(&(v / big)) } else { big }
     }
+}
+
+/// Column `k` of `m`, zero when `k` is out of range. nalgebra's `column(k)` asserts the
+/// index (a panic path the optimiser cannot always remove, even where the index comes from
+/// iterating over the columns); this never panics, and the firmware's link-time check
+/// (firmware/nopanic) relies on it.
+pub(crate) fn column<T: Real, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, k: usize) -> SVector<T, R> {
+    SVector::from_fn(|r, _| m.get((r, k)).copied().unwrap_or_else(T::zero))
 }

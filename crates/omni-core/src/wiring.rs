@@ -320,7 +320,7 @@ pub fn analyse<T: Real, const N: usize>(
                 let value = speeds_per_push.get((read, wheel)).copied().unwrap_or_else(T::zero) * sign;
                 *pe = if ok { value } else { -value };
             }
-            let v = twist_per_push.column(wheel).into_owned() * sign;
+            let v = crate::real::column(&twist_per_push, wheel) * sign;
             let (mut pp, mut py, mut yy) = (p.norm_squared(), p.dot(&m), m.norm_squared());
             if let Some(g) = g {
                 let pg = v.z * gyro_weight;
