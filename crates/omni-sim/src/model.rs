@@ -191,6 +191,32 @@ fn check(s: &Scenario) -> Result<(), SimError> {
         non_negative(x, what)?;
     }
     positive(s.robot.wheel_inertia + m.gear_ratio * m.gear_ratio * m.rotor_inertia, "robot.wheel_inertia")?;
+    // A step outside [1 us, 10 ms] is a typo (the contact solve is stable at any step, but
+    // the motor's electrical time constant and the controller's period need steps of this
+    // order), and a run of more than 10^8 steps takes longer than anyone waits for.
+    let step = s.sim.step;
+    if !(1e-6..=1e-2).contains(&step) {
+        return Err(SimError::invalid("sim.step", format!("must lie in [1e-6, 0.01] s, got {step}")));
+    }
+    if s.sim.duration / step > 1e8 {
+        return Err(SimError::invalid(
+            "sim.duration",
+            format!("{} s at steps of {step} s is more than 10^8 steps", s.sim.duration),
+        ));
+    }
+    // Rates are realised on the simulator's steps: none can be faster than one per step.
+    for (rate, what) in [
+        (s.controller.rate_hz, "controller.rate_hz"),
+        (s.controller.command_rate_hz, "controller.command_rate_hz"),
+        (s.sensors.pose.rate_hz, "sensors.pose.rate_hz"),
+    ] {
+        if rate * step > 1.0 + 1e-9 && (what != "sensors.pose.rate_hz" || s.sensors.pose.enabled) {
+            return Err(SimError::invalid(
+                what,
+                format!("{rate} Hz is faster than the simulator's steps ({} Hz)", 1.0 / step),
+            ));
+        }
+    }
     if s.controller.compute_latency >= 1.0 / s.controller.rate_hz {
         return Err(SimError::invalid("controller.compute_latency", "must be shorter than the control period"));
     }

@@ -239,6 +239,19 @@ fn scenario_files() {
     let mut s = Scenario::default();
     s.sim.step = 0.0;
     assert!(run(&s, &mut |_| {}).unwrap_err().to_string().contains("sim.step"));
+    // Values that would run for ever or ask for the impossible are refused before any step.
+    for (set, what) in [
+        ((|s: &mut Scenario| s.sim.step = 1e-300) as fn(&mut Scenario), "sim.step"),
+        (|s| s.sim.step = 0.5, "sim.step"),
+        (|s| s.sim.duration = 1e9, "sim.duration"),
+        (|s| s.controller.rate_hz = 1e9, "controller.rate_hz"),
+        (|s| s.controller.command_rate_hz = 1e6, "controller.command_rate_hz"),
+    ] {
+        let mut s = Scenario::default();
+        set(&mut s);
+        let err = run(&s, &mut |_| {}).unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+    }
     let mut s = Scenario::default();
     s.faults.push(FaultSpec {
         kind: FaultKind::LiftedWheel,
