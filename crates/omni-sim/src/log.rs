@@ -219,6 +219,32 @@ impl Log {
         });
     }
 
+    /// A log of named columns (a run's log read back, e.g. from Python or a CSV file).
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Invalid`] when the columns differ in length or a name repeats.
+    pub fn from_columns(columns: impl IntoIterator<Item = (String, Vec<f64>)>) -> Result<Self, SimError> {
+        let mut log = Self::default();
+        for (name, column) in columns {
+            if log.names.contains(&name) {
+                return Err(SimError::invalid("log", format!("column {name} twice")));
+            }
+            if let Some(first) = log.columns.first()
+                && first.len() != column.len()
+            {
+                return Err(SimError::invalid(
+                    "log",
+                    format!("column {name} has {} rows, {} has {}", column.len(), log.names[0], first.len()),
+                ));
+            }
+            log.capacity = column.len();
+            log.names.push(name);
+            log.columns.push(column);
+        }
+        Ok(log)
+    }
+
     /// Column names.
     pub fn names(&self) -> &[String] {
         &self.names
