@@ -15,6 +15,7 @@ mod arrays;
 mod controller;
 mod dispatch;
 mod errors;
+mod estimation;
 mod layout;
 mod odometry;
 mod pool;
@@ -39,6 +40,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<controller::PyController>()?;
     m.add_class::<controller::StepResult>()?;
     m.add_class::<odometry::PyOdometry>()?;
+    m.add_class::<estimation::PyPoseEstimator>()?;
+    m.add_function(wrap_pyfunction!(estimation::_scenario_layout_of, m)?)?;
+    m.add_function(wrap_pyfunction!(estimation::_calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(layout::_restore_layout, m)?)?;
     m.add_function(wrap_pyfunction!(robot::_restore_robot, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_restore_controller, m)?)?;

@@ -14,7 +14,8 @@ speeds) of any real array-like and returns the matching shape. Every error is an
 array([ 0.866, -0.866, -0.866,  0.866])
 """
 
-from ._core import Controller, Layout, Odometry, Robot, StepResult, integrate_odometry
+from ._core import Controller, Layout, Odometry, PoseEstimator, Robot, StepResult, integrate_odometry
+from ._estimation import CalibrationFit, EstimatedPath, WiringReport, calibrate, estimate, wiring_self_test
 from ._core import __version__ as __version__
 from ._faults import Faults
 from ._sim import (
@@ -43,8 +44,10 @@ from .errors import (
 )
 
 __all__ = [
+    "CalibrationFit",
     "Controller",
     "ControllerError",
+    "EstimatedPath",
     "Faults",
     "InternalError",
     "Layout",
@@ -54,6 +57,7 @@ __all__ = [
     "OmniError",
     "OutputError",
     "ParamsNotFoundError",
+    "PoseEstimator",
     "Robot",
     "Scenario",
     "ScenarioError",
@@ -61,8 +65,11 @@ __all__ = [
     "ShapeError",
     "SimResult",
     "StepResult",
+    "WiringReport",
     "apply_overrides",
+    "calibrate",
     "default_scenario",
+    "estimate",
     "fig10",
     "integrate_odometry",
     "load_scenario",
@@ -71,4 +78,5 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "wheel_angular_speed",
+    "wiring_self_test",
 ]

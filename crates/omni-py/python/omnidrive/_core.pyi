@@ -10,15 +10,18 @@ __all__ = [
     "Controller",
     "Layout",
     "Odometry",
+    "PoseEstimator",
     "Robot",
     "StepResult",
     "__version__",
+    "_calibrate",
     "_internal_error_for_tests",
     "_restore_controller",
     "_restore_layout",
     "_restore_odometry",
     "_restore_robot",
     "_restore_step_result",
+    "_scenario_layout_of",
     "default_scenario",
     "fault_bits",
     "fig10",
@@ -217,6 +220,53 @@ class Odometry:
     def __copy__(self) -> Odometry: ...
     def __deepcopy__(self, memo: Any, /) -> Odometry: ...
 
+@final
+class PoseEstimator:
+    DEFAULTS: ClassVar[dict[str, float]]
+    HISTORY: ClassVar[int]
+    def __new__(
+        cls,
+        layout: Layout,
+        pose: npt.ArrayLike | None = None,
+        position_std: _Real | None = None,
+        heading_std: _Real | None = None,
+        **settings: _Real,
+    ) -> PoseEstimator: ...
+    @property
+    def settings(self) -> dict[str, float]: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def pose(self) -> _FloatArray: ...
+    @property
+    def covariance(self) -> _FloatArray: ...
+    @property
+    def twist(self) -> _FloatArray: ...
+    @property
+    def gyro_bias(self) -> float: ...
+    @property
+    def sliding(self) -> bool: ...
+    def update(self, wheel_speeds: npt.ArrayLike, gyro: _Real | None = None, *, dt: _Real) -> _FloatArray: ...
+    def fuse_pose(
+        self,
+        x: _Real,
+        y: _Real,
+        heading: _Real,
+        age: _Real | None = None,
+        position_std: _Real | None = None,
+        heading_std: _Real | None = None,
+    ) -> bool: ...
+    def run(
+        self,
+        t: npt.ArrayLike,
+        wheel_speeds: npt.ArrayLike,
+        gyro: npt.ArrayLike | None = None,
+        fixes: npt.ArrayLike | None = None,
+        *,
+        position_std: _Real | None = None,
+        heading_std: _Real | None = None,
+    ) -> tuple[_FloatArray, _FloatArray, _FloatArray, _FloatArray]: ...
+
 def integrate_odometry(
     twists: npt.ArrayLike,
     dt: _Real | npt.ArrayLike,
@@ -230,6 +280,10 @@ def _restore_controller(scenario: str, events: bytes) -> Controller: ...
 def _restore_step_result(values: dict[str, Any]) -> StepResult: ...
 def _restore_odometry(pose: tuple[float, float, float] | list[float], gyro_weight: float, events: bytes) -> Odometry: ...
 def _internal_error_for_tests() -> None: ...
+def _scenario_layout_of(json: str) -> Layout: ...
+def _calibrate(
+    json: str, columns: dict[str, _FloatArray], window: float
+) -> tuple[Layout, list[float], list[float], list[float], list[float], int, int]: ...
 def load_scenario(path: str) -> str: ...
 def parse_scenario_toml(text: str) -> str: ...
 def normalize_scenario(json: str) -> str: ...

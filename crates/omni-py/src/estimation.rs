@@ -1,0 +1,541 @@
+//! `omnidrive.PoseEstimator` (omni-core's slip-aware pose estimator), `calibrate` (omni-sim's
+//! offline wheel calibration of a run's log) and the layout a scenario's robot runs with.
+//!
+//! The estimator sits behind a mutex, so any thread may use it. Its history is
+//! [`HISTORY`] ticks long: a pose fix stamped up to that many ticks in the past corrects
+//! the present (64 ms at 1 kHz); older fixes are not applied.
+
+use std::sync::{Mutex, MutexGuard};
+
+use nalgebra::SVector;
+use numpy::{IntoPyArray, PyArray1, PyArray3, PyArrayMethods};
+use omni_core::Layout;
+use omni_core::estimation::{Estimate, EstimatorConfig, PoseEstimator, PoseFix};
+use omni_core::odometry::Pose;
+use omni_sim::log::Log;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::{batch, real, scalars};
+use crate::dispatch::{array, for_wheels};
+use crate::errors::{Error, Result, guard};
+use crate::layout::{PyLayout, Recipe};
+use crate::sim::parse_json;
+
+/// Ticks of history for late pose fixes (`H` of omni-core's `PoseEstimator`).
+pub const HISTORY: usize = 64;
+
+/// What the estimator class needs of `PoseEstimator<f64, N, HISTORY>` and its layout.
+trait DynEstimator: Send {
+    fn n(&self) -> usize;
+    /// One tick; the inputs are checked by the caller (finite, `dt > 0`).
+    fn update(&mut self, wheel_speeds: &[f64], gyro: Option<f64>, dt: f64) -> Result<bool>;
+    fn fuse(&mut self, fix: &PoseFix<f64>) -> bool;
+    fn estimate(&self) -> Estimate<f64>;
+}
+
+struct Est<const N: usize> {
+    inner: Box<PoseEstimator<f64, N, HISTORY>>,
+    layout: Layout<f64, N>,
+}
+
+impl<const N: usize> DynEstimator for Est<N> {
+    fn n(&self) -> usize {
+        N
+    }
+    fn update(&mut self, wheel_speeds: &[f64], gyro: Option<f64>, dt: f64) -> Result<bool> {
+        let m = SVector::<f64, N>::from(array::<f64, N>(wheel_speeds, "wheel_speeds")?);
+        // The slip residual P m of the sample, by the layout's projector (the firmware gives
+        // its slip monitor's filtered one).
+        let residual = self.layout.slip_residual(&m);
+        Ok(self.inner.update(&m, &residual, gyro, dt))
+    }
+    fn fuse(&mut self, fix: &PoseFix<f64>) -> bool {
+        self.inner.fuse_pose(fix)
+    }
+    fn estimate(&self) -> Estimate<f64> {
+        self.inner.estimate()
+    }
+}
+
+/// The field names of [`EstimatorConfig`], in order, with their defaults.
+fn config_fields() -> Result<serde_json::Map<String, serde_json::Value>> {
+    match serde_json::to_value(EstimatorConfig::<f64>::default()) {
+        Ok(serde_json::Value::Object(m)) => Ok(m),
+        _ => Err(Error::Internal("the estimator's configuration does not serialize to a map".into())),
+    }
+}
+
+/// A configuration as a dict (field name -> number), by name.
+fn settings_dict<'py>(py: Python<'py>, c: &EstimatorConfig<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    match serde_json::to_value(c) {
+        Ok(serde_json::Value::Object(m)) => {
+            for (k, v) in m {
+                d.set_item(k, v.as_f64().unwrap_or(f64::NAN))?;
+            }
+            Ok(d)
+        }
+        _ => Err(Error::Internal("the estimator's configuration does not serialize to a map".into()).into()),
+    }
+}
+
+/// The default configuration with `overrides` (field name -> number), validated.
+fn config(overrides: Option<&Bound<'_, PyDict>>) -> Result<EstimatorConfig<f64>> {
+    let mut fields = config_fields()?;
+    if let Some(o) = overrides {
+        for (k, v) in o.iter() {
+            let key: String = k.extract()?;
+            if !fields.contains_key(&key) {
+                let known: Vec<&str> = fields.keys().map(String::as_str).collect();
+                return Err(Error::Controller(format!(
+                    "unknown estimator setting {key:?}; the settings are {}",
+                    known.join(", ")
+                )));
+            }
+            let x = real(&v, &key).map_err(Error::Controller)?;
+            let value = serde_json::Number::from_f64(x)
+                .map(serde_json::Value::Number)
+                .ok_or_else(|| Error::Controller(format!("estimator.{key}: must be finite, got {x}")))?;
+            fields.insert(key, value);
+        }
+    }
+    let c: EstimatorConfig<f64> = serde_json::from_value(serde_json::Value::Object(fields))
+        .map_err(|e| Error::Controller(format!("estimator configuration: {e}")))?;
+    c.validate().map_err(|e| Error::Controller(format!("estimator configuration: {e}")))?;
+    Ok(c)
+}
+
+fn estimator_for(
+    layout: &PyLayout,
+    cfg: EstimatorConfig<f64>,
+    pose: Pose<f64>,
+    position_std: f64,
+    heading_std: f64,
+) -> Result<Box<dyn DynEstimator>> {
+    let n = layout.inner.n();
+    for_wheels!(n, N => (|| -> Result<Box<dyn DynEstimator>> {
+        let l = layout
+            .inner
+            .as_any()
+            .downcast_ref::<Layout<f64, N>>()
+            .ok_or_else(|| Error::Internal(format!("a {n}-wheel layout is not a Layout<{N}>")))?
+            .clone();
+        let inner = PoseEstimator::<f64, N, HISTORY>::new(&l, cfg, pose, position_std, heading_std)
+            .map_err(|e| Error::Controller(e.to_string()))?;
+        Ok(Box::new(Est { inner: Box::new(inner), layout: l }))
+    })())
+}
+
+/// A finite number argument.
+fn finite(obj: &Bound<'_, PyAny>, name: &str) -> Result<f64> {
+    let x = real(obj, name).map_err(Error::Shape)?;
+    if !x.is_finite() {
+        return Err(Error::Shape(format!("{name}: must be finite, got {x}")));
+    }
+    Ok(x)
+}
+
+/// A finite number that is not negative (`strict`: positive).
+fn nonnegative(obj: &Bound<'_, PyAny>, name: &str, strict: bool) -> Result<f64> {
+    let x = finite(obj, name)?;
+    if x < 0.0 || (strict && x == 0.0) {
+        let what = if strict { "positive" } else { "at least 0" };
+        return Err(Error::Shape(format!("{name}: must be {what}, got {x}")));
+    }
+    Ok(x)
+}
+
+/// A pose fix from its parts, checked.
+fn fix_of(v: [f64; 6], at: &str) -> Result<PoseFix<f64>> {
+    let [x, y, heading, age, position_std, heading_std] = v;
+    for (value, name) in [
+        (x, "x"),
+        (y, "y"),
+        (heading, "heading"),
+        (age, "age"),
+        (position_std, "position_std"),
+        (heading_std, "heading_std"),
+    ] {
+        if !value.is_finite() {
+            return Err(Error::Shape(format!("{name}: contains NaN or infinity{at}")));
+        }
+    }
+    if age < 0.0 {
+        return Err(Error::Shape(format!("age: must be at least 0, got {age}{at}")));
+    }
+    for (value, name) in [(position_std, "position_std"), (heading_std, "heading_std")] {
+        if value <= 0.0 {
+            return Err(Error::Shape(format!("{name}: must be positive, got {value}{at}")));
+        }
+    }
+    Ok(PoseFix { pose: Pose { x, y, heading }, age, position_std, heading_std })
+}
+
+/// omni-core's slip-aware pose estimator (an extended Kalman filter over the pose, twist and
+/// gyro bias) for a layout. Usable from any thread.
+#[pyclass(name = "PoseEstimator", module = "omnidrive", frozen)]
+pub struct PyPoseEstimator {
+    state: Mutex<Box<dyn DynEstimator>>,
+    config: EstimatorConfig<f64>,
+}
+
+impl PyPoseEstimator {
+    fn lock(&self) -> Result<MutexGuard<'_, Box<dyn DynEstimator>>> {
+        self.state
+            .lock()
+            .map_err(|_| Error::Internal("the estimator's state was lost in an earlier internal error".into()))
+    }
+}
+
+type RunOut<'py> =
+    (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray3<f64>>);
+
+#[pymethods]
+impl PyPoseEstimator {
+    /// An estimator for `layout` starting at `pose` (x, y, heading), known to `position_std`
+    /// m and `heading_std` rad, at rest. Keywords override the settings of omni-core's
+    /// `EstimatorConfig` (`PoseEstimator.DEFAULTS` lists them with their defaults).
+    #[new]
+    #[pyo3(signature = (layout, pose = None, position_std = None, heading_std = None, **settings))]
+    fn new(
+        layout: &Bound<'_, PyAny>,
+        pose: Option<&Bound<'_, PyAny>>,
+        position_std: Option<&Bound<'_, PyAny>>,
+        heading_std: Option<&Bound<'_, PyAny>>,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        Ok(guard(|| {
+            let layout =
+                layout.cast::<PyLayout>().map_err(|_| Error::Layout("layout: expected an omnidrive.Layout".into()))?;
+            let cfg = config(settings)?;
+            let pose = match pose {
+                None => Pose::default(),
+                Some(p) => {
+                    let b = batch(p, 3, "pose")?;
+                    let d = b.data();
+                    if !b.single {
+                        return Err(Error::Shape("pose: expected (x, y, heading)".into()));
+                    }
+                    if !d.iter().all(|x| x.is_finite()) {
+                        return Err(Error::Shape("pose: contains NaN or infinity".into()));
+                    }
+                    Pose { x: d[0], y: d[1], heading: d[2] }
+                }
+            };
+            let ps = position_std.map(|p| nonnegative(p, "position_std", false)).transpose()?.unwrap_or(1e-3);
+            let hs = heading_std.map(|p| nonnegative(p, "heading_std", false)).transpose()?.unwrap_or(1e-3);
+            let inner = estimator_for(layout.get(), cfg, pose, ps, hs)?;
+            Ok(Self { state: Mutex::new(inner), config: cfg })
+        })?)
+    }
+
+    /// The settings and their defaults, as omni-core's `EstimatorConfig::default()`.
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn DEFAULTS(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+        settings_dict(py, &EstimatorConfig::default())
+    }
+
+    /// Ticks of history for late fixes: a fix stamped up to this many ticks ago is applied.
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn HISTORY() -> usize {
+        HISTORY
+    }
+
+    /// This estimator's settings.
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        settings_dict(py, &self.config)
+    }
+
+    /// Number of wheels.
+    #[getter]
+    fn n(&self) -> PyResult<usize> {
+        Ok(self.lock()?.n())
+    }
+
+    /// The pose (x, y, heading), m, m, rad (heading in (-pi, pi]).
+    #[getter]
+    fn pose<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = self.lock()?.estimate().pose;
+        Ok(PyArray1::from_slice(py, &[p.x, p.y, p.heading]))
+    }
+
+    /// The covariance of (x, y, heading), (3, 3).
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let c = self.lock()?.estimate().pose_covariance;
+        Ok(crate::arrays::matrix(py, &c))
+    }
+
+    /// The body twist (vx, vy, omega), m/s, m/s, rad/s.
+    #[getter]
+    fn twist<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = self.lock()?.estimate().twist;
+        Ok(PyArray1::from_slice(py, &[t.vx, t.vy, t.omega]))
+    }
+
+    /// The gyro's estimated bias, rad/s.
+    #[getter]
+    fn gyro_bias(&self) -> PyResult<f64> {
+        Ok(self.lock()?.estimate().gyro_bias)
+    }
+
+    /// Whether the last tick judged the robot to slide as a whole.
+    #[getter]
+    fn sliding(&self) -> PyResult<bool> {
+        Ok(self.lock()?.estimate().sliding)
+    }
+
+    /// One tick of `dt` s: the measured rim speeds (n,), m/s, and the gyro rate (rad/s, None
+    /// without a gyro). Returns the pose (x, y, heading).
+    #[pyo3(signature = (wheel_speeds, gyro = None, *, dt))]
+    fn update<'py>(
+        &self,
+        py: Python<'py>,
+        wheel_speeds: &Bound<'py, PyAny>,
+        gyro: Option<&Bound<'py, PyAny>>,
+        dt: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = guard(|| {
+            let mut s = self.lock()?;
+            let n = s.n();
+            let b = batch(wheel_speeds, n, "wheel_speeds")?;
+            if !b.single {
+                return Err(Error::Shape(format!("wheel_speeds: expected one sample ({n},), use run() for many")));
+            }
+            let m = b.data().to_vec();
+            if !m.iter().all(|x| x.is_finite()) {
+                return Err(Error::Shape("wheel_speeds: contains NaN or infinity".into()));
+            }
+            let g = gyro.filter(|g| !g.is_none()).map(|g| finite(g, "gyro")).transpose()?;
+            let dt = nonnegative(dt, "dt", true)?;
+            if !s.update(&m, g, dt)? {
+                return Err(Error::Internal("the estimator refused a checked sample".into()));
+            }
+            Ok(s.estimate().pose)
+        })?;
+        Ok(PyArray1::from_slice(py, &[p.x, p.y, p.heading]))
+    }
+
+    /// Fuses a pose fix (x, y, heading) taken `age` s ago, each position coordinate known to
+    /// `position_std` m and the heading to `heading_std` rad. Returns False when the fix is
+    /// older than the history (then it is not applied).
+    #[pyo3(signature = (x, y, heading, age = None, position_std = None, heading_std = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn fuse_pose(
+        &self,
+        x: &Bound<'_, PyAny>,
+        y: &Bound<'_, PyAny>,
+        heading: &Bound<'_, PyAny>,
+        age: Option<&Bound<'_, PyAny>>,
+        position_std: Option<&Bound<'_, PyAny>>,
+        heading_std: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<bool> {
+        Ok(guard(|| {
+            let num = |o: Option<&Bound<'_, PyAny>>, name: &str, default: f64| -> Result<f64> {
+                o.map(|v| real(v, name).map_err(Error::Shape)).transpose().map(|v| v.unwrap_or(default))
+            };
+            let fix = fix_of(
+                [
+                    num(Some(x), "x", 0.0)?,
+                    num(Some(y), "y", 0.0)?,
+                    num(Some(heading), "heading", 0.0)?,
+                    num(age, "age", 0.0)?,
+                    num(position_std, "position_std", 1e-3)?,
+                    num(heading_std, "heading_std", 1e-3)?,
+                ],
+                "",
+            )?;
+            Ok(self.lock()?.fuse(&fix))
+        })?)
+    }
+
+    /// Runs the estimator over logged samples, from its present state: `t` (k,) s, strictly
+    /// increasing (sample k's tick lasts `t[k] - t[k-1]`, the first as long as the second);
+    /// `wheel_speeds` (k, n) m/s; `gyro` (k,) rad/s or None; `fixes` (m, 5) rows (t, x, y,
+    /// heading, age) or (m, 7) with (position_std, heading_std) appended, each fused after the
+    /// first sample at or after its t. Returns x, y, heading (k,) and the pose covariances
+    /// (k, 3, 3) after each sample.
+    #[pyo3(signature = (t, wheel_speeds, gyro = None, fixes = None, *, position_std = None, heading_std = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        wheel_speeds: &Bound<'py, PyAny>,
+        gyro: Option<&Bound<'py, PyAny>>,
+        fixes: Option<&Bound<'py, PyAny>>,
+        position_std: Option<&Bound<'py, PyAny>>,
+        heading_std: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<RunOut<'py>> {
+        let (x, y, h, cov, k) = guard(|| {
+            let mut s = self.lock()?;
+            let n = s.n();
+            let (t, single) = scalars(t, "t")?;
+            if single || t.len() < 2 {
+                return Err(Error::Shape("t: expected shape (k,) with at least 2 samples".into()));
+            }
+            let k = t.len();
+            if let Some(j) = (1..k).find(|&j| t[j] <= t[j - 1]) {
+                return Err(Error::Shape(format!("t: must increase strictly (element {j})")));
+            }
+            let speeds = batch(wheel_speeds, n, "wheel_speeds")?;
+            if speeds.single || speeds.rows != k {
+                return Err(Error::Shape(format!(
+                    "wheel_speeds: expected shape ({k}, {n}) for {k} samples, got {} rows",
+                    speeds.rows
+                )));
+            }
+            let speeds = speeds.data().to_vec();
+            if let Some(j) = speeds.chunks_exact(n).position(|r| !r.iter().all(|v| v.is_finite())) {
+                return Err(Error::Shape(format!("wheel_speeds: contains NaN or infinity (row {j})")));
+            }
+            let gyro = match gyro.filter(|g| !g.is_none()) {
+                None => None,
+                Some(g) => {
+                    let (g, single) = scalars(g, "gyro")?;
+                    if single || g.len() != k {
+                        return Err(Error::Shape(format!("gyro: expected shape ({k},), got {} values", g.len())));
+                    }
+                    Some(g)
+                }
+            };
+            let ps = position_std.map(|p| nonnegative(p, "position_std", true)).transpose()?.unwrap_or(1e-3);
+            let hs = heading_std.map(|p| nonnegative(p, "heading_std", true)).transpose()?.unwrap_or(1e-3);
+            let mut fix_list: Vec<(f64, PoseFix<f64>)> = Vec::new();
+            if let Some(f) = fixes.filter(|f| !f.is_none()) {
+                let width = match batch(f, 5, "fixes") {
+                    Ok(_) => 5,
+                    Err(_) => 7,
+                };
+                let b = batch(f, width, "fixes")
+                    .map_err(|_| Error::Shape("fixes: expected shape (m, 5) or (m, 7)".into()))?;
+                let data = b.data();
+                for (j, r) in data.chunks_exact(width).enumerate() {
+                    let at = format!(" (fixes row {j})");
+                    if !r[0].is_finite() {
+                        return Err(Error::Shape(format!("fixes: t contains NaN or infinity{at}")));
+                    }
+                    let (p, h) = if width == 7 { (r[5], r[6]) } else { (ps, hs) };
+                    fix_list.push((r[0], fix_of([r[1], r[2], r[3], r[4], p, h], &at)?));
+                }
+                fix_list.sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
+            let est = &mut **s;
+            let (mut x, mut y, mut h) = (Vec::with_capacity(k), Vec::with_capacity(k), Vec::with_capacity(k));
+            let mut cov = Vec::with_capacity(9 * k);
+            let mut next = 0;
+            let out = py.detach(|| -> Result<()> {
+                for j in 0..k {
+                    let dt = if j == 0 { t[1] - t[0] } else { t[j] - t[j - 1] };
+                    let g = gyro.as_ref().map(|g| g[j]);
+                    if !est.update(&speeds[j * n..(j + 1) * n], g, dt)? {
+                        return Err(Error::Internal(format!("the estimator refused the checked sample {j}")));
+                    }
+                    while let Some((ft, fix)) = fix_list.get(next) {
+                        if *ft > t[j] {
+                            break;
+                        }
+                        est.fuse(fix);
+                        next += 1;
+                    }
+                    let e = est.estimate();
+                    x.push(e.pose.x);
+                    y.push(e.pose.y);
+                    h.push(e.pose.heading);
+                    cov.extend(e.pose_covariance.transpose().iter());
+                }
+                Ok(())
+            });
+            out?;
+            Ok((x, y, h, cov, k))
+        })?;
+        let cov = numpy::ndarray::Array3::from_shape_vec((k, 3, 3), cov)
+            .map_err(|e| PyErr::from(Error::Internal(e.to_string())))?;
+        Ok((x.into_pyarray(py), y.into_pyarray(py), h.into_pyarray(py), cov.into_pyarray(py)))
+    }
+
+    fn __repr__(&self) -> PyResult<String> {
+        let s = self.lock()?;
+        let p = s.estimate().pose;
+        Ok(format!(
+            "PoseEstimator({} wheels, pose=({}, {}, {}))",
+            s.n(),
+            crate::arrays::short(p.x),
+            crate::arrays::short(p.y),
+            crate::arrays::short(p.heading)
+        ))
+    }
+}
+
+/// The layout a scenario's robot runs with (the firmware's nominal geometry), as generic
+/// wheels.
+fn scenario_layout_of(s: &omni_sim::Scenario) -> Result<PyLayout> {
+    let n = omni_sim::model::wheel_count(&s.robot.layout);
+    for_wheels!(n, N => (|| -> Result<PyLayout> {
+        let l = omni_sim::model::build_layout::<N>(&s.robot.layout)?;
+        PyLayout::from_recipe(wheels_recipe(l.wheels()))
+    })())
+}
+
+fn wheels_recipe(wheels: &[omni_core::Wheel<f64>]) -> Recipe {
+    Recipe::Wheels {
+        positions: wheels.iter().map(|w| [w.position.x, w.position.y]).collect(),
+        drive: wheels.iter().map(|w| w.drive_angle).collect(),
+        rollers: wheels.iter().map(|w| w.roller_angle).collect(),
+    }
+}
+
+/// The layout of a scenario's (JSON) robot, as the firmware has it.
+#[pyfunction]
+pub fn _scenario_layout_of(json: &str) -> PyResult<PyLayout> {
+    Ok(guard(|| scenario_layout_of(&parse_json(json, None)?))?)
+}
+
+/// What `_calibrate` returns: the corrected layout, radius scales, angle offsets (rad),
+/// their standard deviations, windows formed and used.
+type Fit = (PyLayout, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, usize, usize);
+
+/// omni-sim's offline calibration of a run's log (columns as arrays) with the scenario
+/// (JSON) that ran, over windows of `window` s.
+#[pyfunction]
+pub fn _calibrate(json: &str, columns: &Bound<'_, PyDict>, window: f64) -> PyResult<Fit> {
+    Ok(guard(|| {
+        let s = parse_json(json, None)?;
+        if s.sim.log_every != 1 {
+            return Err(Error::Scenario(format!(
+                "calibrate needs a log of every tick (sim.log_every = 1), this run logged every {}",
+                s.sim.log_every
+            )));
+        }
+        let mut cols = Vec::with_capacity(columns.len());
+        for (k, v) in columns.iter() {
+            let name: String = k.extract()?;
+            // Columns hold NaN where nothing was measured: read as they are.
+            let values: Vec<f64> = match v.cast::<PyArray1<f64>>() {
+                Ok(a) => a.to_vec().map_err(|e| Error::Shape(format!("log column {name}: {e}")))?,
+                Err(_) => v.extract().map_err(|e| Error::Shape(format!("log column {name}: {e}")))?,
+            };
+            cols.push((name, values));
+        }
+        let log = Log::from_columns(cols)?;
+        let n = omni_sim::model::wheel_count(&s.robot.layout);
+        for_wheels!(n, N => (|| -> Result<Fit> {
+            let layout = omni_sim::model::build_layout::<N>(&s.robot.layout)?;
+            let fit = omni_sim::calibrate::calibrate::<N>(&log, &layout, window)?;
+            let corrected = PyLayout::from_recipe(wheels_recipe(fit.layout.wheels()))?;
+            Ok((
+                corrected,
+                fit.radius_scales.iter().copied().collect(),
+                fit.wheels.iter().map(|w| w.angle_offset).collect(),
+                fit.wheels.iter().map(|w| w.radius_std).collect(),
+                fit.wheels.iter().map(|w| w.angle_std).collect(),
+                fit.windows,
+                fit.used,
+            ))
+        })())
+    })?)
+}
