@@ -19,12 +19,19 @@ pub const LOG_COLUMNS: &[(&str, &str, &str)] = &[
     ("est_vx", "m/s", "the controller's estimated twist, forward"),
     ("est_vy", "m/s", "the controller's estimated twist, leftward"),
     ("est_omega", "rad/s", "the controller's estimated twist, turn rate"),
-    ("est_x", "m", "the controller's odometry pose, x"),
-    ("est_y", "m", "the controller's odometry pose, y"),
-    ("est_heading", "rad", "the controller's odometry pose, heading"),
+    ("est_x", "m", "the firmware's pose estimate (the pose estimator's; the controller's odometry without it), x"),
+    ("est_y", "m", "the firmware's pose estimate, y"),
+    ("est_heading", "rad", "the firmware's pose estimate, heading"),
+    ("est_std_x", "m", "the pose estimator's standard deviation of x (NaN without it)"),
+    ("est_std_y", "m", "its standard deviation of y"),
+    ("est_std_heading", "rad", "its standard deviation of the heading"),
+    ("odo_x", "m", "plain wheel odometry (D+ m, exact SE(2)) for comparison, x"),
+    ("odo_y", "m", "plain wheel odometry, y"),
+    ("odo_heading", "rad", "plain wheel odometry, heading"),
     ("pose_meas_x", "m", "a pose-sensor frame delivered this tick, x (NaN otherwise)"),
     ("pose_meas_y", "m", "the pose-sensor frame, y (NaN otherwise)"),
     ("pose_meas_heading", "rad", "the pose-sensor frame, heading (NaN otherwise)"),
+    ("pose_meas_age", "s", "the pose-sensor frame's age when delivered (its latency; NaN otherwise)"),
     ("gyro", "rad/s", "the gyro's reading (NaN without a gyro)"),
     ("ref_vx", "m/s", "the controller's limited reference twist, forward"),
     ("ref_vy", "m/s", "the limited reference, leftward"),
@@ -64,6 +71,9 @@ pub const LOG_COLUMNS: &[(&str, &str, &str)] = &[
     ("bus_current", "A", "battery current"),
     ("slip_threshold", "1", "the slip monitor's threshold"),
     ("solver_iterations", "count", "Newton iterations of the plant's last step"),
+    ("motor_suspect", "wheel", "the motor monitor's suspect (0-based), -1 for none"),
+    ("motor_deficit", "1", "the suspect motor's deficit ratio (NaN without a suspect)"),
+    ("motor_residual", "m/s^2", "the size of the acceleration the motor model misses (NaN without a suspect)"),
 ];
 
 /// `(key, unit, meaning)` of the summary (JSON `null` and Python `None` for "none").
@@ -93,6 +103,12 @@ pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
     ("motor_failure_detected_after_ms", "ms", "time from a motor failure to the firmware dropping it (None: never)"),
     ("energy_balance_error_j", "J", "the mechanical energy balance's error at the end"),
     ("solver_iterations_max", "count", "largest Newton iterations per plant step"),
+    (
+        "wiring",
+        "-",
+        "the wiring self-test's verdict, e.g. 'SwappedWheels(0, 1) (runner-up ..., misfit ...)' (None: not run)",
+    ),
+    ("wiring_margin", "1", "the self-test's runner-up misfit over the verdict's (above 3 is clear; None: not run)"),
     ("sim_seconds_per_wall_second", "1", "simulated seconds per wall-clock second of this run (the machine's speed)"),
 ];
 
