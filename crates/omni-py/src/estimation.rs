@@ -178,8 +178,12 @@ fn fix_of(v: [f64; 6], at: &str) -> Result<PoseFix<f64>> {
 pub struct PyPoseEstimator {
     state: Mutex<Box<dyn DynEstimator>>,
     config: EstimatorConfig<f64>,
+    n: usize,
 }
 
+/// Arguments are read (which may run Python code) before the lock is taken, and the lock
+/// is released before the interpreter is taken back after a run: a thread waiting for the
+/// lock holds the interpreter, so nothing that needs it may happen under the lock.
 impl PyPoseEstimator {
     fn lock(&self) -> Result<MutexGuard<'_, Box<dyn DynEstimator>>> {
         self.state
@@ -226,7 +230,7 @@ impl PyPoseEstimator {
             let ps = position_std.map(|p| nonnegative(p, "position_std", false)).transpose()?.unwrap_or(1e-3);
             let hs = heading_std.map(|p| nonnegative(p, "heading_std", false)).transpose()?.unwrap_or(1e-3);
             let inner = estimator_for(layout.get(), cfg, pose, ps, hs)?;
-            Ok(Self { state: Mutex::new(inner), config: cfg })
+            Ok(Self { n: inner.n(), state: Mutex::new(inner), config: cfg })
         })?)
     }
 
@@ -252,8 +256,8 @@ impl PyPoseEstimator {
 
     /// Number of wheels.
     #[getter]
-    fn n(&self) -> PyResult<usize> {
-        Ok(self.lock()?.n())
+    fn n(&self) -> usize {
+        self.n
     }
 
     /// The pose (x, y, heading), m, m, rad (heading in (-pi, pi]).
@@ -300,8 +304,7 @@ impl PyPoseEstimator {
         dt: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let p = guard(|| {
-            let mut s = self.lock()?;
-            let n = s.n();
+            let n = self.n;
             let b = batch(wheel_speeds, n, "wheel_speeds")?;
             if !b.single {
                 return Err(Error::Shape(format!("wheel_speeds: expected one sample ({n},), use run() for many")));
@@ -312,6 +315,7 @@ impl PyPoseEstimator {
             }
             let g = gyro.filter(|g| !g.is_none()).map(|g| finite(g, "gyro")).transpose()?;
             let dt = nonnegative(dt, "dt", true)?;
+            let mut s = self.lock()?;
             if !s.update(&m, g, dt)? {
                 return Err(Error::Internal("the estimator refused a checked sample".into()));
             }
@@ -372,8 +376,7 @@ impl PyPoseEstimator {
         heading_std: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<RunOut<'py>> {
         let (x, y, h, cov, k) = guard(|| {
-            let mut s = self.lock()?;
-            let n = s.n();
+            let n = self.n;
             let (t, single) = scalars(t, "t")?;
             if single || t.len() < 2 {
                 return Err(Error::Shape("t: expected shape (k,) with at least 2 samples".into()));
@@ -424,11 +427,12 @@ impl PyPoseEstimator {
                 }
                 fix_list.sort_by(|a, b| a.0.total_cmp(&b.0));
             }
-            let est = &mut **s;
             let (mut x, mut y, mut h) = (Vec::with_capacity(k), Vec::with_capacity(k), Vec::with_capacity(k));
             let mut cov = Vec::with_capacity(9 * k);
             let mut next = 0;
             let out = py.detach(|| -> Result<()> {
+                let mut s = self.lock()?;
+                let est = &mut **s;
                 for j in 0..k {
                     let dt = if j == 0 { t[1] - t[0] } else { t[j] - t[j - 1] };
                     let g = gyro.as_ref().map(|g| g[j]);

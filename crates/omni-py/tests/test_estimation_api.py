@@ -232,3 +232,29 @@ def test_wiring_self_test_names_a_swapped_pair_and_passes_a_correct_robot() -> N
         **{"robot.wiring.inverted_motors": [2]},
     )
     assert (kiwi.fault, kiwi.wheels) == ("InvertedMotor", (2,))
+
+
+def test_estimated_path_plot_draws_paths_and_ellipses() -> None:
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Ellipse
+
+    from omnidrive import plot
+
+    r = od.simulate(SCENARIOS / "slip_patch.toml")
+    ax = Figure().add_subplot()
+    fig = plot.estimated_path(r, ax, ellipses=5)
+    assert fig is ax.get_figure()
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert {"true path", "wheel odometry", "estimated path"} <= set(labels)
+    ellipses = [p for p in ax.patches if isinstance(p, Ellipse)]
+    assert len(ellipses) == 5
+    # A 3-sigma ellipse of a (sx, sy) diagonal covariance has axes 6 sx and 6 sy.
+    cov = np.zeros((2, 3, 3))
+    cov[:, 0, 0], cov[:, 1, 1], cov[:, 2, 2] = 0.04, 0.01, 1.0
+    ax2 = Figure().add_subplot()
+    plot.estimated_path((np.zeros(2), np.zeros(2), np.zeros(2), cov), ax2, ellipses=1)
+    (e,) = [p for p in ax2.patches if isinstance(p, Ellipse)]
+    assert sorted([e.width, e.height]) == pytest.approx([0.6, 1.2])
+    with pytest.raises(ValueError):
+        plot.estimated_path((np.zeros(2), np.zeros(3), np.zeros(2), cov), Figure().add_subplot())

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from ._core import Layout
+from ._estimation import EstimatedPath, estimate
 from ._sim import SimResult
 from ._sim import fig10 as _fig10_data
 from .errors import ShapeError
@@ -112,6 +113,72 @@ def path(result: SimResult, *, ax: Axes | None = None) -> Figure:
         ax.plot([0.0] + [w["x"] for w in wps], [0.0] + [w["y"] for w in wps], "o--", label="waypoints")
     ax.set_aspect("equal", adjustable="datalim")
     _label(ax, "Path", "x (m)", "y (m)")
+    return fig
+
+
+def _ellipse_axes(cov: np.ndarray[Any, Any], sigmas: float) -> tuple[float, float, float]:
+    """Width, height (m) and angle (degrees) of the ``sigmas`` ellipse of a 2x2 covariance."""
+    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+    vals = np.clip(vals, 0.0, None)
+    angle = float(np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1])))
+    return 2 * sigmas * float(np.sqrt(vals[1])), 2 * sigmas * float(np.sqrt(vals[0])), angle
+
+
+def estimated_path(
+    result_or_arrays: SimResult | EstimatedPath | Sequence[Any],
+    ax: Axes | None = None,
+    *,
+    truth: Sequence[Any] | None = None,
+    ellipses: int = 12,
+    sigmas: float = 3.0,
+) -> Figure:
+    """The pose estimator's path against the true one, with the ``sigmas``-sigma ellipses of
+    the position covariance at ``ellipses`` samples evenly spread. ``result_or_arrays`` is a
+    :class:`SimResult` (its log run through :func:`omnidrive.estimate`; the truth and wheel
+    odometry from its log), an :class:`EstimatedPath`, or the ``(x, y, heading, covariance)``
+    of :meth:`PoseEstimator.run`; ``truth`` an optional ``(x, y)`` of the true path."""
+    try:
+        from matplotlib.patches import Ellipse
+    except ImportError as e:
+        raise ImportError(MISSING) from e
+    odometry = None
+    if isinstance(result_or_arrays, SimResult):
+        log = result_or_arrays.log
+        est = estimate(result_or_arrays)
+        x, y, cov = est.x, est.y, est.covariance
+        if truth is None:
+            truth = (log["x"], log["y"])
+        if "odo_x" in log:
+            odometry = (log["odo_x"], log["odo_y"])
+    elif isinstance(result_or_arrays, EstimatedPath):
+        x, y, cov = result_or_arrays.x, result_or_arrays.y, result_or_arrays.covariance
+    else:
+        try:
+            x, y, _, cov = (np.asarray(a, dtype=float) for a in result_or_arrays)
+        except (TypeError, ValueError) as e:
+            raise ShapeError(
+                "result_or_arrays: expected a SimResult, an EstimatedPath or (x, y, heading, covariance)"
+            ) from e
+    x, y, cov = np.asarray(x, dtype=float), np.asarray(y, dtype=float), np.asarray(cov, dtype=float)
+    if x.ndim != 1 or y.shape != x.shape or cov.shape != (len(x), 3, 3):
+        raise ShapeError(
+            f"result_or_arrays: x, y (k,) and covariance (k, 3, 3) expected, got {x.shape}, {y.shape}, {cov.shape}"
+        )
+    fig, ax = _axes(ax, (6, 6))
+    if truth is not None:
+        ax.plot(np.asarray(truth[0]), np.asarray(truth[1]), label="true path")
+    if odometry is not None:
+        ax.plot(odometry[0], odometry[1], ":", label="wheel odometry")
+    (line,) = ax.plot(x, y, "--", label="estimated path")
+    if len(x) and ellipses > 0:
+        for k in np.unique(np.linspace(0, len(x) - 1, ellipses).round().astype(int)):
+            w, h, angle = _ellipse_axes(cov[k, :2, :2], sigmas)
+            ax.add_patch(
+                Ellipse((float(x[k]), float(y[k])), w, h, angle=angle, fill=False, color=line.get_color(), alpha=0.6)
+            )
+        ax.plot([], [], color=line.get_color(), alpha=0.6, label=f"{sigmas:g}-sigma ellipses")
+    ax.set_aspect("equal", adjustable="datalim")
+    _label(ax, "Estimated path", "x (m)", "y (m)")
     return fig
 
 
