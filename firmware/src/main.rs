@@ -17,10 +17,11 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use omni_core::Real;
+use omni_core::controller::LoadTransfer;
 use omni_core::nalgebra::Vector4;
-use omni_core::presets::{small_size_controller, small_size_robot};
+use omni_core::presets::{COM_HEIGHT, MU as PRESET_MU, small_size_controller, small_size_robot};
 use omni_core::{
-    Acceleration, AllocationMode, Command, ControlMode, Controller, Faults, Layout, Measurements, Robot, Twist,
+    Acceleration, AllocationMode, Command, ControlMode, Controller, Faults, Frame, Layout, Measurements, Robot, Twist,
 };
 
 /// Runs the checks in scalar `T`; returns the number of failed checks.
@@ -105,27 +106,120 @@ fn instructions_per_tick() -> f32 {
     (2 * LOOPS) as f32 / ticks as f32
 }
 
+/// A configuration the firmware program times.
+struct Timed {
+    name: &'static str,
+    mode: ControlMode,
+    allocation: AllocationMode,
+    load_transfer: bool,
+    frame: Frame,
+    /// Motor 1 failed from the start.
+    failed_motor: bool,
+}
+
+const DEFAULT: Timed = Timed {
+    name: "",
+    mode: ControlMode::Decoupled,
+    allocation: AllocationMode::LeastEnergy,
+    load_transfer: false,
+    frame: Frame::Body,
+    failed_motor: false,
+};
+
+/// What one timed loop measured.
+struct Timing {
+    /// SysTick ticks per step: mean and maximum.
+    mean: f32,
+    max: u32,
+    /// Bytes of stack the deepest painted step used.
+    stack: u32,
+}
+
+/// Bytes below the stack pointer painted before a step.
+const PAINT: usize = 16 * 1024;
+const PATTERN: u32 = 0x5AA5_C33C;
+
+/// Paints `PAINT` bytes below the current stack pointer, less 256 bytes for this call and
+/// the caller's own use before the step; returns the top of the painted region.
+#[inline(never)]
+fn paint_stack() -> usize {
+    let top = cortex_m::register::msp::read() as usize - 256;
+    let mut a = top - PAINT;
+    while a < top {
+        // SAFETY: the region lies in RAM below the live stack (memory.x gives 4 MiB of RAM;
+        // the program uses a few KiB of it); nothing else lives there.
+        unsafe { core::ptr::write_volatile(a as *mut u32, PATTERN) };
+        a += 4;
+    }
+    top
+}
+
+/// The lowest address below `top` that no longer holds the pattern (`top` if none).
+fn deepest_write(top: usize) -> usize {
+    let mut a = top - PAINT;
+    while a < top {
+        // SAFETY: the same region, read back.
+        if unsafe { core::ptr::read_volatile(a as *const u32) } != PATTERN {
+            return a;
+        }
+        a += 4;
+    }
+    top
+}
+
 /// Runs the control step at 1 kHz for 3 s against an ideal rigid-body plant, checks that
-/// the twist reached the command, and returns the mean SysTick ticks per step.
-fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'static str> {
+/// the twist reached the command, and returns the ticks per step (mean and maximum) and the
+/// stack of the deepest painted step.
+fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     let robot = small_size_robot::<f32>().map_err(|_| "robot")?;
     let mut config = small_size_controller(&robot).map_err(|_| "config")?;
-    config.mode = mode;
-    config.allocation = allocation;
+    config.mode = t.mode;
+    config.allocation = t.allocation;
+    if t.load_transfer {
+        config.load_transfer = Some(LoadTransfer { mu: PRESET_MU as f32, com_height: COM_HEIGHT as f32 });
+    }
     let mut controller = Controller::new(robot.clone(), config).map_err(|_| "controller")?;
-    let command = Twist::new(1.0f32, 0.5, 2.0);
+    if t.failed_motor && !controller.set_healthy([true, false, true, true]) {
+        return Err("not omnidirectional without motor 1");
+    }
+    // Within reach of every configuration timed, the failed motor's included (the
+    // centripetal force of 1 m/s at 2 rad/s saturates the traction of the unloaded wheels
+    // once the load transfer is modelled).
+    let command = Twist::new(0.5f32, 0.25, 1.0);
     let dt = 0.001f32;
     let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-    let mut ticks: u32 = 0;
+    let (mut total, mut max, mut stack): (u32, u32, u32) = (0, 0, 0);
     let steps = 3000;
     for k in 0..steps {
         let (s, c) = (libm_sin(heading), libm_cos(heading));
         let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
         let m = Measurements { wheel_speeds: robot.layout().wheel_speeds(&body), gyro_rate: None };
-        let cmd = (k % 20 == 0).then(|| Command::body(command));
+        // A field-frame command is the body command turned by the controller's heading
+        // estimate: the same motion, so the convergence check is the same.
+        let cmd = (k % 20 == 0).then(|| match t.frame {
+            Frame::Body => Command::body(command),
+            Frame::Field => {
+                let h = controller.pose().heading;
+                let (hs, hc) = (libm_sin(h), libm_cos(h));
+                Command::field(Twist::new(
+                    hc * command.vx - hs * command.vy,
+                    hs * command.vx + hc * command.vy,
+                    command.omega,
+                ))
+            }
+        });
+        // The stack is painted before every 100th step (painting costs more than a step).
+        let top = (k % 100 == 0).then(paint_stack);
+        // The stack pointer at the call: the step's frames lie below it.
+        let sp = cortex_m::register::msp::read() as usize;
         let t0 = SYST::get_current();
         let out = controller.step(core::hint::black_box(cmd), core::hint::black_box(&m), dt);
-        ticks += elapsed(t0, SYST::get_current());
+        let ticks = elapsed(t0, SYST::get_current());
+        if let Some(top) = top {
+            stack = stack.max(sp.saturating_sub(deepest_write(top)) as u32);
+        }
+        total += ticks;
+        max = max.max(ticks);
         let out = core::hint::black_box(out);
         let bad = Faults::INVALID_SAMPLE | Faults::NON_FINITE_OUTPUT | Faults::COMMAND_TIMEOUT;
         if out.brake || out.status.faults.bits() & bad.bits() != 0 {
@@ -140,11 +234,11 @@ fn control_loop(mode: ControlMode, allocation: AllocationMode) -> Result<f32, &'
     let (s, c) = (libm_sin(heading), libm_cos(heading));
     let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
     let err = (body.to_vector() - command.to_vector()).norm();
-    hprintln!("control loop: twist after 3 s ({} {} {}), error {}", body.vx, body.vy, body.omega, err);
+    hprintln!("control loop ({}): twist after 3 s ({} {} {}), error {}", t.name, body.vx, body.vy, body.omega, err);
     if err > 0.02 {
         return Err("the twist did not converge to the command");
     }
-    Ok(ticks as f32 / steps as f32)
+    Ok(Timing { mean: total as f32 / steps as f32, max, stack })
 }
 
 fn libm_sin(x: f32) -> f32 {
@@ -173,19 +267,31 @@ fn main() -> ! {
             per_tick,
             core::mem::size_of::<Controller<f32, 4>>()
         );
-        for (name, mode, allocation) in [
-            ("decoupled, least energy", ControlMode::Decoupled, AllocationMode::LeastEnergy),
-            ("decoupled, least peak", ControlMode::Decoupled, AllocationMode::LeastPeak),
-            ("per-wheel PIDs", ControlMode::PerWheel, AllocationMode::LeastEnergy),
-        ] {
-            match control_loop(mode, allocation) {
-                Ok(ticks) => hprintln!(
-                    "control step (f32, N = 4, {}): {} instructions per step",
-                    name,
-                    ((ticks - overhead) * per_tick) as u32
+        let timed = [
+            Timed { name: "decoupled, least energy", ..DEFAULT },
+            Timed { name: "decoupled, least peak", allocation: AllocationMode::LeastPeak, ..DEFAULT },
+            Timed { name: "per-wheel PIDs", mode: ControlMode::PerWheel, ..DEFAULT },
+            Timed { name: "load transfer", load_transfer: true, ..DEFAULT },
+            Timed {
+                name: "least peak, load transfer, field frame",
+                allocation: AllocationMode::LeastPeak,
+                load_transfer: true,
+                frame: Frame::Field,
+                ..DEFAULT
+            },
+            Timed { name: "motor 1 failed", failed_motor: true, ..DEFAULT },
+        ];
+        for t in &timed {
+            match control_loop(t) {
+                Ok(m) => hprintln!(
+                    "control step (f32, N = 4, {}): {} instructions per step (mean), max {}, stack {} bytes",
+                    t.name,
+                    ((m.mean - overhead) * per_tick) as u32,
+                    ((m.max as f32 - overhead) * per_tick) as u32,
+                    m.stack
                 ),
                 Err(e) => {
-                    hprintln!("  FAIL control loop ({}): {}", name, e);
+                    hprintln!("  FAIL control loop ({}): {}", t.name, e);
                     failures += 1;
                 }
             }
