@@ -82,6 +82,20 @@ fn bad_numbers_are_rejected() {
     assert_eq!(Layout::from_wheels([w, w, bad]).unwrap_err(), Error::RollerAngle { wheel: 2 });
     let inf = Wheel::new(f64::INFINITY, 0.0, 1.0, 0.0);
     assert!(matches!(Layout::from_wheels([w, w, inf]).unwrap_err(), Error::NonFinite { .. }));
+    // Found by fuzzing: a 1e123 m wide mecanum robot of 1e308 kg gave infinite forces.
+    let far = Wheel::new(0.0, 2e3, 0.0, 0.0);
+    assert!(matches!(
+        Layout::from_wheels([w, w, far]).unwrap_err(),
+        Error::OutOfRange { what: "wheel position", wheel: Some(2), .. }
+    ));
+    assert!(matches!(Layout::<f64, 4>::mecanum(0.1, 1.9e123).unwrap_err(), Error::OutOfRange { .. }));
+    assert!(matches!(
+        Layout::<f64, 3>::regular(1e-5, 0.0).unwrap_err(),
+        Error::OutOfRange { what: "robot radius", .. }
+    ));
+    let l = Layout::<f64, 3>::regular(0.1, 0.0).unwrap();
+    assert!(matches!(Robot::with_alpha(l.clone(), 1e308, 0.5).unwrap_err(), Error::OutOfRange { what: "mass", .. }));
+    assert!(matches!(Robot::with_inertia(l, 2.5, 1e20).unwrap_err(), Error::OutOfRange { what: "inertia", .. }));
     let l = Layout::<f64, 3>::regular(0.1, 0.0).unwrap();
     assert_eq!(Robot::with_alpha(l.clone(), 2.5, 0.0).unwrap_err(), Error::NonPositive { what: "alpha", wheel: None });
     assert_eq!(

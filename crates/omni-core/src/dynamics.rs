@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector};
 
-use crate::error::{Error, finite, positive};
+use crate::error::{Error, finite, in_range, positive};
 use crate::layout::Layout;
 use crate::motion::Acceleration;
 use crate::real::Real;
@@ -34,7 +34,8 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// # Errors
     ///
     /// [`Error::NonPositive`] or [`Error::NonFinite`] when `mass` or `alpha` is not a strictly
-    /// positive number.
+    /// positive number, [`Error::OutOfRange`] when `mass` lies outside `[1e-3, 1e6]` kg or
+    /// `alpha` outside `[1e-3, 1e3]`.
     ///
     /// # Examples
     ///
@@ -50,6 +51,7 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// ```
     pub fn with_alpha(layout: Layout<T, N>, mass: T, alpha: T) -> Result<Self, Error> {
         let alpha = positive(alpha, "alpha")?;
+        in_range(alpha, "alpha", 1e-3, 1e3)?;
         let mass = positive(mass, "mass")?;
         let r = layout.radius();
         Self::with_inertia(layout, mass, alpha * mass * r * r)
@@ -60,7 +62,8 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// # Errors
     ///
     /// [`Error::NonPositive`] or [`Error::NonFinite`] when `mass` or `inertia` is not a strictly
-    /// positive number.
+    /// positive number, [`Error::OutOfRange`] when `mass` lies outside `[1e-3, 1e6]` kg or
+    /// `inertia` outside `[1e-15, 1e12]` kg m^2.
     ///
     /// # Examples
     ///
@@ -73,8 +76,12 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// # Ok::<(), omni_core::Error>(())
     /// ```
     pub fn with_inertia(layout: Layout<T, N>, mass: T, inertia: T) -> Result<Self, Error> {
+        // Beyond these a robot is a typo (a gram to a thousand tonnes), and the accelerations
+        // of bounded forces would overflow.
         let mass = positive(mass, "mass")?;
+        in_range(mass, "mass", 1e-3, 1e6)?;
         let inertia = positive(inertia, "inertia")?;
+        in_range(inertia, "inertia", 1e-15, 1e12)?;
         let mut robot = Self {
             layout,
             mass,

@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::error::{Error, finite, positive};
+use crate::error::{Error, finite, in_range, positive};
 use crate::motion::Twist;
 use crate::pinv;
 use crate::real::{self, Real};
@@ -49,8 +49,10 @@ impl<T: Real, const N: usize> Layout<T, N> {
     ///
     /// [`Error::NonFinite`] for a NaN or infinite position or angle, [`Error::RollerAngle`] for a
     /// roller angle beyond [`MAX_ROLLER_ANGLE_DEG`], [`Error::NonPositive`] when every wheel sits
-    /// at the centre, [`Error::RankDeficient`] when the wheels cannot produce every planar motion
-    /// (or only through a badly conditioned `D`).
+    /// at the centre, [`Error::OutOfRange`] for a position coordinate beyond
+    /// [`MAX_WHEEL_DISTANCE`] or a mean distance from the centre below [`MIN_RADIUS`],
+    /// [`Error::RankDeficient`] when the wheels cannot produce every planar motion (or only
+    /// through a badly conditioned `D`).
     ///
     /// # Examples
     ///
@@ -157,6 +159,9 @@ impl<T: Real, const N: usize> Layout<T, N> {
     /// caller has one), and the kernel basis.
     fn build(wheels: [Wheel<T>; N], radius: T, closed_form: Option<SMatrix<T, 3, N>>) -> Result<Self, Error> {
         const { assert!(N >= 3, "an omnidirectional robot needs at least three wheels") };
+        // Every constructor ends here: the presets build their wheels themselves.
+        check_wheels(&wheels)?;
+        in_range(radius, "robot radius", MIN_RADIUS, MAX_WHEEL_DISTANCE)?;
         let mut d = SMatrix::<T, N, 3>::zeros();
         for (k, wheel) in wheels.iter().enumerate() {
             d.set_row(k, &wheel.coupling_row());
@@ -437,12 +442,23 @@ impl<T: Real> Layout<T, 4> {
     }
 }
 
+/// The largest coordinate of a wheel's position, m: a robot is smaller than a kilometre, and
+/// this bound keeps every per-sample result finite for inputs up to 1e30 (f64) or 1e15 (f32).
+pub const MAX_WHEEL_DISTANCE: f64 = 1e3;
+/// The smallest mean distance of the wheels from the centre, m (0.1 mm): below it the
+/// rotation row of `D+`, of order `1 / R`, turns rounding into angular speed.
+pub const MIN_RADIUS: f64 = 1e-4;
+
 /// Finite numbers and roller angles in range.
 fn check_wheels<T: Real, const N: usize>(wheels: &[Wheel<T>; N]) -> Result<(), Error> {
     let limit: T = nalgebra::convert(MAX_ROLLER_ANGLE_DEG.to_radians());
     for (k, w) in wheels.iter().enumerate() {
+        // A wheel a kilometre from the centre is a typo, and its coupling rows would overflow
+        // the products of the per-sample functions long before f64 does.
         finite(w.position.x, "wheel position")?;
         finite(w.position.y, "wheel position")?;
+        in_range(w.position.x, "wheel position", -MAX_WHEEL_DISTANCE, MAX_WHEEL_DISTANCE).map_err(|e| e.at_wheel(k))?;
+        in_range(w.position.y, "wheel position", -MAX_WHEEL_DISTANCE, MAX_WHEEL_DISTANCE).map_err(|e| e.at_wheel(k))?;
         finite(w.drive_angle, "drive angle")?;
         if finite(w.roller_angle, "roller angle")?.abs() > limit {
             return Err(Error::RollerAngle { wheel: k });
