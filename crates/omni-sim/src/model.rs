@@ -220,6 +220,12 @@ fn check(s: &Scenario) -> Result<(), SimError> {
     if s.controller.compute_latency >= 1.0 / s.controller.rate_hz {
         return Err(SimError::invalid("controller.compute_latency", "must be shorter than the control period"));
     }
+    if !(8..=64).contains(&m.encoder_counter_bits) {
+        return Err(SimError::invalid(
+            "motor.encoder_counter_bits",
+            format!("must lie in [8, 64], got {}", m.encoder_counter_bits),
+        ));
+    }
     if s.sim.log_every == 0 {
         return Err(SimError::invalid("sim.log_every", "must be at least 1"));
     }

@@ -233,7 +233,7 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         };
         let mut wheel_sample = SVector::<f64, N>::zeros();
         for k in 0..N {
-            let delta = (now[k] - last_ticks[k]).clamp(i32::MIN as i64, i32::MAX as i64) as i32;
+            let delta = counter_delta(now[k], last_ticks[k], s.motor.encoder_counter_bits);
             wheel_sample[k] = motor.wheel_speed_from_ticks(delta, dt);
         }
         last_ticks = now;
@@ -408,4 +408,19 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
         summary.wiring_margin = Some(r.margin);
     }
     Ok(RunResult { log, summary })
+}
+
+/// The ticks between two readings of an encoder counter `bits` wide, as firmware computes
+/// them: the difference modulo `2^bits`, read as signed. Equal to the true count while fewer
+/// than `2^(bits-1)` ticks pass between the readings; aliased beyond.
+fn counter_delta(now: i64, last: i64, bits: u32) -> i32 {
+    let d = now.wrapping_sub(last);
+    let wrapped = if bits >= 64 {
+        d
+    } else {
+        let m = 1i64 << bits;
+        let r = d.rem_euclid(m);
+        if r >= m / 2 { r - m } else { r }
+    };
+    wrapped.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
 }

@@ -212,6 +212,11 @@ pub struct MotorSpec {
     pub current_limit: f64,
     /// Encoder ticks per motor revolution.
     pub encoder_ticks_per_motor_rev: f64,
+    /// Width of the hardware counter the firmware reads its encoder from, bits (16 for most
+    /// microcontroller timers, 64 for a counter that never wraps): the firmware differences
+    /// the counts modulo `2^bits` and reads the result as signed, which is exact while fewer
+    /// than `2^(bits-1)` ticks pass in one control period.
+    pub encoder_counter_bits: u32,
     /// Internal resistance of the battery and its wiring, ohm: the bus voltage sags by it
     /// times the current drawn.
     pub battery_resistance: f64,
@@ -232,6 +237,7 @@ impl Default for MotorSpec {
             supply_voltage: p::SUPPLY_VOLTAGE,
             current_limit: p::CURRENT_LIMIT,
             encoder_ticks_per_motor_rev: p::ENCODER_TICKS_PER_MOTOR_REV,
+            encoder_counter_bits: 16,
             // A 6S LiPo of a few Ah: about 8 milliohm per cell, plus connectors and wiring.
             battery_resistance: 0.06,
         }

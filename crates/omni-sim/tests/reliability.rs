@@ -58,3 +58,72 @@ fn a_lost_motor_is_found_without_being_told() {
         assert!(r.summary.omnidirectional && r.summary.final_position_error_m < 0.02, "{:?}", r.summary);
     }
 }
+
+/// An encoder counter 16 bits wide wraps every 65,536 ticks (16 motor revolutions, 0.75 m of
+/// the default wheel): the firmware's modular difference hides it completely, so a run with
+/// 16-bit counters is bit-identical to one with counters that never wrap. An 8-bit counter
+/// aliases once more than 127 ticks pass in a period (above 1.47 m/s at 1 kHz), and the run
+/// then differs: the model does wrap.
+#[test]
+fn an_encoder_counter_wrapping_around_changes_nothing() {
+    let mut s = Scenario::default();
+    s.sim.duration = 3.0;
+    s.faults.clear();
+    s.floor.patches.clear();
+    s.command.waypoints.clear();
+    s.command.segments = vec![omni_sim::scenario::SegmentSpec {
+        duration: 3.0,
+        vx: 2.0,
+        vy: 0.0,
+        omega: 0.0,
+        frame: omni_core::Frame::Body,
+    }];
+    let with_bits = |bits: u32| {
+        let mut s = s.clone();
+        s.motor.encoder_counter_bits = bits;
+        run(&s, &mut |_| {}).unwrap()
+    };
+    let (wide, narrow, tiny) = (with_bits(64), with_bits(16), with_bits(8));
+    let bits = |c: &[f64]| c.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (name, col) in wide.log.columns() {
+        let other = narrow.log.column(name).unwrap();
+        assert_eq!(bits(col), bits(other), "column {name} differs with 16-bit counters");
+    }
+    let (a, b) = (wide.log.column("x").unwrap(), tiny.log.column("x").unwrap());
+    assert!(a.iter().zip(b).any(|(p, q)| (p - q).abs() > 1e-3), "8-bit counters should alias at 2 m/s");
+    assert!(wide.log.column("vx").unwrap().iter().any(|v| *v > 1.9), "the run should reach 2 m/s");
+}
+
+/// The slip monitor's false alarms under encoder noise on every wheel (uniform, up to `n`
+/// ticks per sample on top of the quantisation), on the demo's square without its patch and
+/// its motor failure. Measured: 0, 0, 37, 102 and 14 false alarms at 0, 1, 2, 4 and 8 ticks
+/// (at 8 the flag stays on, so there are fewer separate alarms), and no healthy motor
+/// dropped at any level. The default slip settings are tuned for at most one tick of noise
+/// beyond the quantisation; noisier encoders need a higher `slip.noise_floor`.
+#[test]
+fn encoder_noise_gives_no_false_slip_alarms_up_to_one_tick() {
+    let mut base = Scenario::demo();
+    base.floor.patches.clear();
+    base.faults.clear();
+    let mut printed = Vec::new();
+    for n in [0u32, 1, 2, 4, 8] {
+        let mut s = base.clone();
+        for wheel in 0..4 {
+            s.faults.push(omni_sim::scenario::FaultSpec {
+                kind: FaultKind::EncoderNoise,
+                wheel,
+                start: 0.0,
+                end: None,
+                ticks: n,
+                announce_after: None,
+            });
+        }
+        let r = run(&s, &mut |_| {}).unwrap();
+        printed.push((n, r.summary.false_alarms, healthy_dropped(&r, 4).len()));
+        assert!(healthy_dropped(&r, 4).is_empty(), "{n} ticks of noise dropped a healthy motor");
+        if n <= 1 {
+            assert_eq!(r.summary.false_alarms, 0, "{n} ticks of noise: {} false alarms", r.summary.false_alarms);
+        }
+    }
+    eprintln!("encoder noise (ticks): false slip alarms, healthy motors dropped: {printed:?}");
+}
