@@ -1,6 +1,6 @@
 //! Runs `STEPS` control steps of the default robot (f32, decoupled, least energy) and a
 //! baseline of as many kinematics calls, for instruction counting under callgrind:
-//! `scripts/count-instructions` (see docs/BENCHMARKS.md).
+//! `scripts/count-instructions` (see docs/PERFORMANCE.md).
 
 use std::hint::black_box;
 
