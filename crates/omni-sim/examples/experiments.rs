@@ -73,8 +73,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 std::fs::create_dir_all(out.join("slip_patch")).map_err(|e| e.to_string())?;
                 omni_sim::figures::run_figures(&r.log, &out.join("slip_patch"))
             })?;
-            let (naive, projected) = odometry_errors::<4>(&s)?;
-            println!("odometry final position error: three wheels {naive:.3} m, projection D+ m {projected:.3} m");
+            let (subsets, projected) = odometry_errors::<4>(&s)?;
+            println!(
+                "odometry final position error: three wheels (wheel 0, 1, 2, 3 left out) {:.3}, {:.3}, {:.3}, {:.3} m; projection D+ m {projected:.3} m",
+                subsets[0], subsets[1], subsets[2], subsets[3]
+            );
         }
     }
     let mut clean = Scenario::demo();

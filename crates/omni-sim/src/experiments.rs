@@ -95,12 +95,16 @@ pub fn odometry<const N: usize>(
     (p.x, p.y, p.heading)
 }
 
-/// The twist from the first three wheels only (the square inverse a naive firmware uses),
-/// which takes their slip at face value; the projection `D+ m` spreads it instead.
-pub fn three_wheel_twist<const N: usize>(layout: &Layout<f64, N>, m: &SVector<f64, N>) -> Twist<f64> {
-    let d = layout.velocity_coupling().fixed_rows::<3>(0).into_owned();
-    let m3 = m.fixed_rows::<3>(0).into_owned();
-    d.try_inverse().map_or(Twist::zero(), |inv| Twist::from_vector(&(inv * m3)))
+/// The twist from three wheels only, leaving out wheel `skip` (the square inverse a naive
+/// firmware uses), which takes their slip at face value; the projection `D+ m` spreads it
+/// instead. Uses the first three wheels other than `skip`; a zero twist when they cannot
+/// produce every motion.
+pub fn three_wheel_twist<const N: usize>(layout: &Layout<f64, N>, m: &SVector<f64, N>, skip: usize) -> Twist<f64> {
+    let rows: Vec<usize> = (0..N).filter(|&k| k != skip).take(3).collect();
+    let d = layout.velocity_coupling();
+    let d3 = nalgebra::Matrix3::from_fn(|i, j| d[(rows[i], j)]);
+    let m3 = nalgebra::Vector3::from_fn(|i, _| m[rows[i]]);
+    d3.try_inverse().map_or(Twist::zero(), |inv| Twist::from_vector(&(inv * m3)))
 }
 
 /// Runs a scenario that must be valid (the experiments' own), turning errors into a message.
@@ -145,15 +149,15 @@ pub fn failed_motor_acceleration() -> Result<(f64, f64), SimError> {
     Ok((accel(false)?, accel(true)?))
 }
 
-/// Section 9: odometry from the logged (measured) wheel speeds of a run, by three
-/// estimators, against the true final pose: (error with the first three wheels only,
-/// error with the projection `D+ m`). Errors are position distances, m.
+/// Section 9: odometry from the logged (measured) wheel speeds of a run against the true
+/// final pose: the error of each three-wheel subset (index `k`: wheel `k` left out) and the
+/// error of the projection `D+ m` over all wheels. Errors are position distances, m.
 ///
 /// # Errors
 ///
 /// The [`SimError`] of running `s` ([`crate::run()`]), or [`SimError::Invalid`] when `s`
 /// has no `N` wheels.
-pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<(f64, f64), SimError> {
+pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<([f64; N], f64), SimError> {
     let r = run_ok(s)?;
     let layout = crate::model::build_layout::<N>(&s.robot.layout)?;
     let dt = 1.0 / s.controller.rate_hz;
@@ -162,7 +166,7 @@ pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<(f64, f64), SimEr
     let last = |n: &str| r.log.column(n).and_then(|c| c.last().copied()).unwrap_or(f64::NAN);
     let truth = nalgebra::Vector2::new(last("x"), last("y"));
     let err = |(x, y, _): (f64, f64, f64)| (nalgebra::Vector2::new(x, y) - truth).norm();
-    let naive = err(odometry(dt, &speeds, |m| three_wheel_twist(&layout, m)));
+    let subsets = core::array::from_fn(|skip| err(odometry(dt, &speeds, |m| three_wheel_twist(&layout, m, skip))));
     let projected = err(odometry(dt, &speeds, |m| layout.twist(m)));
-    Ok((naive, projected))
+    Ok((subsets, projected))
 }

@@ -30,8 +30,13 @@ fn critical_torque_threshold() {
     assert!(above > 0.3, "above the limit the wheels spin: {above} m/s");
 }
 
-/// Section 9: slip on a patch is detected; a clean run raises no false alarm; the projection
-/// gives better odometry than three wheels taken at face value.
+/// Section 9's odometry over the slippery patch (docs/EXPERIMENTS.md): the final position
+/// error of each three-wheel subset (wheel 0, 1, 2, 3 left out) and of the projection.
+const SUBSETS: [f64; 4] = [0.263, 0.505, 0.156, 0.508];
+const PROJECTED: f64 = 0.352;
+
+/// Section 9: slip on a patch is detected; a clean run raises no false alarm; the odometry
+/// of every three-wheel subset and of the projection as documented.
 #[test]
 fn slip_detection_and_odometry() {
     let patch = run(&scenario("slip_patch.toml"), &mut |_| {}).unwrap().summary;
@@ -45,8 +50,13 @@ fn slip_detection_and_odometry() {
     clean.faults.clear();
     let clean = run(&clean, &mut |_| {}).unwrap().summary;
     assert_eq!(clean.false_alarms, 0);
-    let (naive, projected) = odometry_errors::<4>(&scenario("slip_patch.toml")).unwrap();
-    assert!(projected < naive, "projection {projected} m vs three wheels {naive} m");
+    let (subsets, projected) = odometry_errors::<4>(&scenario("slip_patch.toml")).unwrap();
+    eprintln!("odometry over the patch: three-wheel subsets {subsets:?} m, projection {projected} m");
+    // docs/EXPERIMENTS.md's table.
+    for (got, want) in subsets.iter().zip(SUBSETS) {
+        assert!((got - want).abs() <= 0.002, "three-wheel subsets {subsets:?}, documented {SUBSETS:?}");
+    }
+    assert!((projected - PROJECTED).abs() <= 0.002, "projection {projected} m, documented {PROJECTED} m");
 }
 
 /// Section 11: without motor 1 the robot still follows the path, at about half the
