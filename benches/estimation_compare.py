@@ -9,15 +9,18 @@ its capture time. The estimators:
   ``est_*`` columns): wheels weighted by the slip each explains, gyro with its bias, late
   pose fixes replayed;
 - ``no slip weighting``: the same filter in a second run of the same scenario with
-  ``sensors.estimator.slip_weighting = false`` (the trajectory is the same: the estimate
-  does not feed the control of these scenarios);
+  ``sensors.estimator.slip_weighting = false`` (the filter then sees no slip residual; its
+  slide derate stays on). Where the commands are field-frame or waypoints the estimate feeds
+  the control, so that run's true path differs a little (up to 29 mm on mecanum_patch);
+  its errors are taken against its own truth;
 - ``wheel odometry``: omni-core's ``Odometry`` on the wheels alone (``odo_*``);
 - ``WPILib``: robotpy-wpimath's ``MecanumDrivePoseEstimator`` (2026.2.2) updated every tick
   with the wheel distances (integrated encoder samples) and the integrated gyro, and given
   every pose frame with its capture time and the sensor's own standard deviations. Its state
-  standard deviations are WPILib's defaults (0.1 m, 0.1 m, 0.1 rad) for ``WPILib``, and the
-  best of a sweep in hindsight for ``WPILib tuned`` (the sweep is chosen per scenario after
-  seeing the errors, which no real user can do). Omni layouts have no WPILib kinematics: the
+  standard deviations are WPILib's defaults (0.1 m, 0.1 m, 0.1 rad) for ``WPILib``, the
+  single value of a sweep that is best over all scenarios for ``WPILib tuned`` (what a user
+  tuning on these runs would pick), and the best per scenario, chosen in hindsight (which no
+  real user can do). The sweep reaches far enough that its optimum lies inside it. Omni layouts have no WPILib kinematics: the
   same estimator is fed a virtual mecanum drive whose wheel distances reproduce our wheel
   odometry exactly (WPILib's forward kinematics inverts its inverse kinematics), so it is
   wheel odometry plus WPILib's own vision fusion and gyro handling.
@@ -58,7 +61,7 @@ SCENARIOS: list[tuple[str, str, bool]] = [
 ]
 
 #: WPILib's state standard deviations tried for "WPILib tuned" (the same for x, y, heading).
-STATE_STD_SWEEP = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
+STATE_STD_SWEEP = (0.0001, 0.0003, 0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
 WPILIB_DEFAULT_STATE_STD = 0.1
 
 
@@ -79,9 +82,12 @@ class Errors:
         )
 
 
-def run(stem: str, slip_weighting: bool = True) -> od.SimResult:
+def run(stem: str, slip_weighting: bool = True, seed: int | None = None) -> od.SimResult:
+    """One run of a shipped scenario (with its own noise seed unless ``seed`` is given)."""
     scenario = od.load_scenario(ROOT / "scenarios" / f"{stem}.toml")
     scenario["sensors"]["estimator"]["slip_weighting"] = slip_weighting
+    if seed is not None:
+        scenario["sim"]["seed"] = seed
     return od.simulate(scenario)
 
 
@@ -183,10 +189,10 @@ def wpilib(
     return out[:, 0], out[:, 1], out[:, 2]
 
 
-def compare(stem: str) -> tuple[dict[str, Errors], dict[str, Any]]:
+def compare(stem: str, seed: int | None = None) -> tuple[dict[str, Errors], dict[str, Any]]:
     """Every estimator's errors on one scenario, and the paths for the figure."""
-    result = run(stem)
-    unweighted = run(stem, slip_weighting=False)
+    result = run(stem, seed=seed)
+    unweighted = run(stem, slip_weighting=False, seed=seed)
     out = {
         "omni-core": errors(result, *_columns(result, "est_")),
         "no slip weighting": errors(unweighted, *_columns(unweighted, "est_")),

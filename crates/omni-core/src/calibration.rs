@@ -20,10 +20,11 @@
 //! What is observable (docs/ESTIMATION.md): with a reference twist from the pose sensor,
 //! every wheel's radius and angle (given motion in enough directions: a wheel's angle needs
 //! motion across its drive direction or a turn when its direction passes off the centre).
-//! From the wheels alone a common scale of all radii and a common rotation of all drive
-//! directions leave every rigid motion consistent, so only the differences between wheels
-//! are; a gyro adds the common scale (through the turning rate); only a pose sensor gives
-//! the common rotation. [`ReferenceWindow`] forms the samples from a pose sensor.
+//! From the wheels alone only the subspace the consistent wheel speeds lie in (the range of
+//! `D`) is known: at most `3(N - 3)` of the `2N` parameters (none for three wheels, three
+//! of eight for four), a gyro adds three (the rotation's place in that subspace), and only an
+//! external reference determines them all (tests/test_observability.py in the Python
+//! package computes the ranks). [`ReferenceWindow`] forms the samples from a pose sensor.
 
 use nalgebra::{Matrix2, SVector, Vector2};
 

@@ -350,7 +350,14 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     }
 
     fn fix_now(&mut self, fix: &PoseFix<T>) -> bool {
+        // A finite but absurd fix (1e308 m) can overflow the innovation: refused, the state
+        // kept, as in the replay path.
+        let (saved_x, saved_p, saved_heading) = (self.x, self.p, self.heading);
         self.apply_fix(fix);
+        if !(self.x.iter().all(|v| v.is_finite()) && self.p.iter().all(|v| v.is_finite())) {
+            (self.x, self.p, self.heading) = (saved_x, saved_p, saved_heading);
+            return false;
+        }
         if let Some(Some(slot)) = self.history.get_mut(self.newest) {
             slot.state = self.x;
             slot.covariance = self.p;

@@ -216,7 +216,12 @@ proptest! {
              prop_oneof![Just(None), Just(Some(f64::NAN)), (-1e30f64..1e30).prop_map(Some), (-5.0f64..5.0).prop_map(Some)],
              prop_oneof![Just(0.0), Just(-1.0), Just(f64::NAN), 1e-6f64..0.1]),
             1..60),
-        fixes in prop::collection::vec((-1e30f64..1e30, -1.0f64..1.0, prop_oneof![Just(f64::NAN), 0.0f64..0.1]), 0..5),
+        // Fixes up to the largest f64 (the review found 1.7e308 then -1.7e308 overflowing the
+        // innovation), and from the future (a negative age).
+        fixes in prop::collection::vec(
+            (prop_oneof![-1e30f64..1e30, Just(f64::MAX), Just(-f64::MAX)], -1.0f64..1.0,
+             prop_oneof![Just(f64::NAN), 0.0f64..0.1, -0.1f64..0.0]),
+            0..5),
     ) {
         let l = layout();
         let mut est = PoseEstimator::<f64, 4>::new(&l, EstimatorConfig::default(), Pose::default(), 0.01, 0.01).unwrap();

@@ -437,13 +437,16 @@ impl PyController {
                 Some(g) if !g.is_none() => Some(real(g, "gyro_rate").map_err(Error::Shape)?),
                 _ => None,
             };
-            let mut s = self.lock()?;
-            let b = batch(wheel_speeds, s.inner.n(), "wheel_speeds")?;
+            // The conversion can run Python code (an `__array__`, a `__float__`), which may let
+            // another thread take the interpreter: the lock is not held across it, or that
+            // thread, waiting for the lock with the interpreter, would deadlock this one.
+            let n = self.lock()?.inner.n();
+            let b = batch(wheel_speeds, n, "wheel_speeds")?;
             if !b.single {
-                return Err(Error::Shape(format!("wheel_speeds: expected shape ({},)", s.inner.n())));
+                return Err(Error::Shape(format!("wheel_speeds: expected shape ({n},)")));
             }
             let speeds = b.data().to_vec();
-            s.step(cmd, &speeds, gyro, dt)
+            self.lock()?.step(cmd, &speeds, gyro, dt)
         })?;
         StepResult::new(py, &out)
     }
@@ -476,12 +479,12 @@ impl PyController {
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> crate::errors::Reduce<'py, (String, Bound<'py, PyBytes>)> {
-        let s = self.lock()?;
-        let bytes: Vec<u8> = s.events.iter().flat_map(|x| x.to_le_bytes()).collect();
-        Ok((
-            py.import("omnidrive._core")?.getattr("_restore_controller")?,
-            (s.scenario.clone(), PyBytes::new(py, &bytes)),
-        ))
+        // Copied out under the lock, which is released before the import runs Python code.
+        let (scenario, bytes): (String, Vec<u8>) = {
+            let s = self.lock()?;
+            (s.scenario.clone(), s.events.iter().flat_map(|x| x.to_le_bytes()).collect())
+        };
+        Ok((py.import("omnidrive._core")?.getattr("_restore_controller")?, (scenario, PyBytes::new(py, &bytes))))
     }
 
     fn __copy__(&self) -> PyResult<Self> {

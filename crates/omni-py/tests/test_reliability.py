@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import pickle
 import threading
+import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
@@ -57,6 +59,43 @@ def test_a_controller_shared_by_threads_never_panics() -> None:
         t.join(timeout=60)
     assert not any(t.is_alive() for t in threads)
     assert errors == [] and c.steps == 8 * 300
+
+
+class _SlowArray:
+    """An array-like whose conversion sleeps, releasing the interpreter to other threads."""
+
+    def __init__(self, values: list[float]) -> None:
+        self.values = values
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        time.sleep(0.0005)
+        return np.asarray(self.values, dtype=dtype)
+
+
+def test_a_conversion_that_releases_the_interpreter_cannot_deadlock_a_shared_controller() -> None:
+    """While one thread's wheel speeds convert (Python code that sleeps), another thread steps
+    the same controller. The controller's lock was held across the conversion: the second
+    thread then waited for the lock holding the interpreter, the first for the interpreter
+    holding the lock, for ever. The conversion now happens before the lock is taken."""
+    c = od.Controller()
+    errors: list[BaseException] = []
+
+    def work(slow: bool) -> None:
+        try:
+            for i in range(40):
+                speeds: Any = _SlowArray([0.01 * i] * 4) if slow else [0.01 * i] * 4
+                c.step((0.5, 0.0, 0.0), speeds, 0.001)
+                pickle.dumps(c)
+        except BaseException as e:
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(k % 2 == 0,), daemon=True) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not any(t.is_alive() for t in threads), "deadlocked"
+    assert errors == [] and c.steps == 4 * 40
 
 
 def test_layouts_robots_odometry_from_a_thread_pool() -> None:

@@ -253,6 +253,19 @@ fn check(s: &Scenario) -> Result<(), SimError> {
     if s.sensors.pose.enabled {
         positive(s.sensors.pose.rate_hz, "sensors.pose.rate_hz")?;
     }
+    // A fix older than the estimator's history would be refused, every one of them, silently.
+    let history = (crate::run::ESTIMATOR_HISTORY - 2) as f64 / s.controller.rate_hz;
+    if s.sensors.pose.enabled && s.sensors.estimator.enabled && s.sensors.pose.latency > history {
+        return Err(SimError::invalid(
+            "sensors.pose.latency",
+            format!(
+                "{} s is more than the estimator's history of {} ticks ({history} s at {} Hz) can replay",
+                s.sensors.pose.latency,
+                crate::run::ESTIMATOR_HISTORY,
+                s.controller.rate_hz
+            ),
+        ));
+    }
     let d = s.sensors.pose.dropout;
     if !(0.0..1.0).contains(&d) {
         return Err(SimError::invalid("sensors.pose.dropout", format!("must lie in [0, 1), got {d}")));

@@ -151,6 +151,11 @@ fn active(f: &FaultSpec, kind: FaultKind, t: f64) -> bool {
     f.kind == kind && t >= f.start && f.end.is_none_or(|e| t < e)
 }
 
+/// Ticks of history the simulated firmware's estimator keeps for late pose fixes: a fix
+/// older than this is refused, so scenario validation bounds the pose sensor's latency by it
+/// (`crate::model`).
+pub const ESTIMATOR_HISTORY: usize = 256;
+
 fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
     let model = build::<N>(s)?;
     let motor = model.config.motors[0];
@@ -158,8 +163,14 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
     let mut controller = Controller::new(model.robot.clone(), model.config).map_err(SimError::core("controller"))?;
     let mut estimator = if s.sensors.estimator.enabled {
         Some(
-            PoseEstimator::<f64, N>::new(model.robot.layout(), EstimatorConfig::default(), Pose::default(), 1e-3, 1e-3)
-                .map_err(SimError::core("sensors.estimator"))?,
+            PoseEstimator::<f64, N, ESTIMATOR_HISTORY>::new(
+                model.robot.layout(),
+                EstimatorConfig::default(),
+                Pose::default(),
+                1e-3,
+                1e-3,
+            )
+            .map_err(SimError::core("sensors.estimator"))?,
         )
     } else {
         None

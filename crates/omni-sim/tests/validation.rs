@@ -246,6 +246,7 @@ fn scenario_files() {
         (|s| s.sim.duration = 1e9, "sim.duration"),
         (|s| s.controller.rate_hz = 1e9, "controller.rate_hz"),
         (|s| s.controller.command_rate_hz = 1e6, "controller.command_rate_hz"),
+        (|s| s.sensors.pose.latency = 0.5, "sensors.pose.latency"),
     ] {
         let mut s = Scenario::default();
         set(&mut s);
@@ -387,4 +388,24 @@ fn tracking_depends_on_the_pose_sensor() {
     assert!(by_noise.windows(2).all(|w| w[1] > w[0]), "{by_noise:?}");
     assert!(by_latency.windows(2).all(|w| w[1] > w[0]), "{by_latency:?}");
     assert!(by_noise[3] > 1.5 * by_noise[0] && by_latency[2] > 2.0 * by_latency[0]);
+}
+
+/// A camera 100 ms late (beyond the 48 ticks omni-core's estimator keeps by default) is still
+/// fused: the simulated firmware keeps 256 ticks of history, and the scenario is refused when
+/// its latency exceeds them. Over the slippery patch the estimate stays within a tenth of
+/// wheel odometry's RMS error.
+#[test]
+fn a_late_camera_is_still_fused() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut s = Scenario::load(&dir.join("slip_patch.toml")).unwrap();
+    s.sensors.pose.latency = 0.1;
+    let r = run(&s, &mut |_| {}).unwrap();
+    let col = |n: &str| r.log.column(n).unwrap();
+    let rms = |px: &[f64], py: &[f64]| {
+        let (x, y) = (col("x"), col("y"));
+        let sum: f64 = (1..x.len()).map(|i| (px[i] - x[i - 1]).powi(2) + (py[i] - y[i - 1]).powi(2)).sum();
+        (sum / (x.len() - 1) as f64).sqrt()
+    };
+    let (est, odo) = (rms(col("est_x"), col("est_y")), rms(col("odo_x"), col("odo_y")));
+    assert!(est < 0.1 * odo, "estimate {est} m RMS against wheel odometry {odo} m");
 }
