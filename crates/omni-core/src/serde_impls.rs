@@ -47,7 +47,7 @@ use crate::wiring::WiringTestConfig;
 macro_rules! unchecked_twin {
     ($ty:ident, $twin:ident, $name:literal { $($field:ident: $fty:ty),* $(,)? }) => {
         #[doc = concat!("An unchecked [`", stringify!($ty), "`].")]
-        #[derive(Deserialize)]
+        #[derive(Deserialize, Clone, Copy)]
         #[serde(rename = $name)]
         pub(crate) struct $twin<T> {
             $($field: $fty),*
@@ -125,10 +125,7 @@ unchecked_twin!(WiringTestConfig, WiringTestConfigUnchecked, "WiringTestConfig" 
     gyro_weight: T,
 });
 
-/// An unchecked [`DcMotor`].
-#[derive(Deserialize, Clone, Copy)]
-#[serde(rename = "DcMotor")]
-pub(crate) struct DcMotorUnchecked<T> {
+unchecked_twin!(DcMotor, DcMotorUnchecked, "DcMotor" {
     resistance: T,
     torque_constant: T,
     back_emf_constant: T,
@@ -139,43 +136,7 @@ pub(crate) struct DcMotorUnchecked<T> {
     wheel_radius: T,
     ticks_per_wheel_revolution: T,
     inverted: bool,
-}
-
-impl<T> DcMotorUnchecked<T> {
-    fn unchecked(self) -> DcMotor<T> {
-        let Self {
-            resistance,
-            torque_constant,
-            back_emf_constant,
-            gear_ratio,
-            efficiency,
-            supply_voltage,
-            current_limit,
-            wheel_radius,
-            ticks_per_wheel_revolution,
-            inverted,
-        } = self;
-        DcMotor {
-            resistance,
-            torque_constant,
-            back_emf_constant,
-            gear_ratio,
-            efficiency,
-            supply_voltage,
-            current_limit,
-            wheel_radius,
-            ticks_per_wheel_revolution,
-            inverted,
-        }
-    }
-}
-
-impl<T: Real> TryFrom<DcMotorUnchecked<T>> for DcMotor<T> {
-    type Error = Error;
-    fn try_from(u: DcMotorUnchecked<T>) -> Result<Self, Error> {
-        u.unchecked().validate()
-    }
-}
+});
 
 unchecked_twin!(Plausibility, PlausibilityUnchecked, "Plausibility" {
     max_wheel_speed: T,
