@@ -154,7 +154,7 @@ fn active(f: &FaultSpec, kind: FaultKind, t: f64) -> bool {
 /// Ticks of history the simulated firmware's estimator keeps for late pose fixes: a fix
 /// older than this is refused, so scenario validation bounds the pose sensor's latency by it
 /// (`crate::model`).
-pub const ESTIMATOR_HISTORY: usize = 256;
+pub const ESTIMATOR_HISTORY: usize = 512;
 
 fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
     let model = build::<N>(s)?;

@@ -246,7 +246,7 @@ fn scenario_files() {
         (|s| s.sim.duration = 1e9, "sim.duration"),
         (|s| s.controller.rate_hz = 1e9, "controller.rate_hz"),
         (|s| s.controller.command_rate_hz = 1e6, "controller.command_rate_hz"),
-        (|s| s.sensors.pose.latency = 0.5, "sensors.pose.latency"),
+        (|s| s.sensors.pose.latency = 0.6, "sensors.pose.latency"),
     ] {
         let mut s = Scenario::default();
         set(&mut s);
@@ -391,7 +391,7 @@ fn tracking_depends_on_the_pose_sensor() {
 }
 
 /// A camera 100 ms late (beyond the 48 ticks omni-core's estimator keeps by default) is still
-/// fused: the simulated firmware keeps 256 ticks of history, and the scenario is refused when
+/// fused: the simulated firmware keeps 512 ticks of history, and the scenario is refused when
 /// its latency exceeds them. Over the slippery patch the estimate stays within a tenth of
 /// wheel odometry's RMS error.
 #[test]
