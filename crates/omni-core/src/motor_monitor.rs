@@ -14,8 +14,10 @@
 //! ticks,
 //!
 //! * motor `k`'s hypothesis explains at least [`MotorMonitorConfig::min_share`] of what the
-//!   model-wide error leaves, and the two are not too alike to be told apart (a motor that
-//!   does nearly all the pushing looks like a model-wide error: the monitor then waits),
+//!   model-wide error leaves. When the two are too alike to be told apart (a motor that does
+//!   nearly all the pushing looks like a model-wide error), motor `k` is fitted alone, and
+//!   only if the model-wide error that would explain the residual on its own exceeds
+//!   [`MotorMonitorConfig::max_model_error`] (otherwise the monitor waits),
 //! * the fitted share of motor `k`'s force that is missing lies in `[min_deficit, max_deficit]`,
 //! * the acceleration that force should make is large enough to see (its rms over the
 //!   window above [`MotorMonitorConfig::min_signal`]), and no wheel slips (the window then
@@ -25,8 +27,9 @@
 //!   and a steady deficit could also be a slightly wrong constant.
 //!
 //! Limits, measured in omni-sim (docs/RELIABILITY.md): with the firmware's parameters right
-//! it finds a motor lost under load in about 60 ms and raises no false alarm in any shipped
-//! scenario; a motor lost while the robot stands or cruises is found when it next pushes;
+//! it finds a motor lost under load in 50 to 100 ms and raises no false alarm in any shipped
+//! scenario; a motor lost while the robot stands or cruises is found when it next pushes
+//! (on the square of `scenarios/motor_failure.toml`, at most 318 ms after the loss);
 //! parameter errors of 8 to 15 % (mass, motor constant, resistance) can make it drop a
 //! healthy motor in hard manoeuvres.
 //!
@@ -284,12 +287,17 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
                     continue;
                 }
                 let det = saa * shh - sah * sah;
-                // Told apart only when h_k is not nearly parallel to the model-wide hypothesis.
-                if det <= c.distinct * saa * shh {
+                let (deficit, gain) = if det > c.distinct * saa * shh {
+                    // Told apart: fit both at once.
+                    ((saa * shr - sah * sar) / det, (shh * sar - sah * shr) / det)
+                } else if saa > T::zero() && (sar / saa).abs() > c.max_model_error {
+                    // h_k is nearly parallel to the model-wide hypothesis (motor k does most of
+                    // the pushing), but the model-wide error that would explain the residual on
+                    // its own is too large to be the model's: it is this motor's.
+                    (shr / shh, T::zero())
+                } else {
                     continue;
-                }
-                let deficit = (saa * shr - sah * sar) / det;
-                let gain = (shh * sar - sah * shr) / det;
+                };
                 // The fit must explain the residual, by this motor and not by the model as a
                 // whole (then its model-wide coefficient would be large).
                 let share = (gain * sar + deficit * shr) / srr;
