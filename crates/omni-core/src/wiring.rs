@@ -91,6 +91,8 @@ pub enum Wiring {
     SwappedWheels(usize, usize),
     /// The motor cables of wheels `i` and `j` are swapped (channel `i` drives wheel `j`).
     SwappedMotors(usize, usize),
+    /// The encoder cables of wheels `i` and `j` are swapped (channel `i` reads wheel `j`).
+    SwappedEncoders(usize, usize),
 }
 
 impl Wiring {
@@ -108,8 +110,8 @@ impl Wiring {
     fn encoder(&self, k: usize) -> (usize, bool) {
         match *self {
             Wiring::InvertedEncoder(m) | Wiring::InvertedMotorAndEncoder(m) if m == k => (k, false),
-            Wiring::SwappedWheels(i, j) if k == i => (j, true),
-            Wiring::SwappedWheels(i, j) if k == j => (i, true),
+            Wiring::SwappedWheels(i, j) | Wiring::SwappedEncoders(i, j) if k == i => (j, true),
+            Wiring::SwappedWheels(i, j) | Wiring::SwappedEncoders(i, j) if k == j => (i, true),
             _ => (k, true),
         }
     }
@@ -357,6 +359,7 @@ pub fn analyse<T: Real, const N: usize>(
         for j in k + 1..N {
             consider(Wiring::SwappedWheels(k, j));
             consider(Wiring::SwappedMotors(k, j));
+            consider(Wiring::SwappedEncoders(k, j));
         }
     }
     let tiny: T = nalgebra::convert(1e-12);

@@ -123,6 +123,10 @@ impl<const N: usize> Harness<N> {
             let (i, j) = (check(i, "robot.wiring.swapped_motors")?, check(j, "robot.wiring.swapped_motors")?);
             h.motor.swap(i, j);
         }
+        if let Some([i, j]) = w.swapped_encoders {
+            let (i, j) = (check(i, "robot.wiring.swapped_encoders")?, check(j, "robot.wiring.swapped_encoders")?);
+            h.encoder.swap(i, j);
+        }
         for &k in &w.inverted_motors {
             h.motor[check(k, "robot.wiring.inverted_motors")?].1 *= -1.0;
         }

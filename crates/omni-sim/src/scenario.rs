@@ -142,6 +142,8 @@ pub struct WiringSpec {
     pub swapped_wheels: Option<[usize; 2]>,
     /// Two wheels whose motor cables are swapped (encoders as they should be).
     pub swapped_motors: Option<[usize; 2]>,
+    /// Two wheels whose encoder cables are swapped (motors as they should be).
+    pub swapped_encoders: Option<[usize; 2]>,
     /// Wheels whose motor turns backwards for a positive voltage.
     pub inverted_motors: Vec<usize>,
     /// Wheels whose encoder counts backwards.

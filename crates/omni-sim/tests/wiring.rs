@@ -1,5 +1,6 @@
 //! The wiring self-test in the loop of the real plant: every single swap of two wheels, swap
-//! of two motor cables, inverted motor, inverted encoder (and both) is found and named in
+//! of two motor cables, swap of two encoder cables, inverted motor, inverted encoder (and
+//! both) is found and named in
 //! every layout preset (three, four, mecanum and six wheels), and correct wiring is reported
 //! as such, with the default sensor noise and with parameter mismatch.
 
@@ -44,6 +45,10 @@ fn faults(n: usize) -> Vec<(WiringSpec, String)> {
             out.push((
                 WiringSpec { swapped_motors: Some([k, j]), ..WiringSpec::default() },
                 format!("SwappedMotors({k}, {j})"),
+            ));
+            out.push((
+                WiringSpec { swapped_encoders: Some([k, j]), ..WiringSpec::default() },
+                format!("SwappedEncoders({k}, {j})"),
             ));
         }
     }

@@ -108,7 +108,8 @@ _VERDICT = re.compile(r"^(\w+)(?:\(([\d, ]*)\))? \(runner-up (\w+(?:\([\d, ]*\))
 @dataclass(frozen=True)
 class WiringReport:
     """The wiring self-test's verdict: ``fault`` one of "Consistent", "InvertedMotor",
-    "InvertedEncoder", "InvertedMotorAndEncoder", "SwappedWheels", "SwappedMotors";
+    "InvertedEncoder", "InvertedMotorAndEncoder", "SwappedWheels", "SwappedMotors",
+    "SwappedEncoders";
     ``wheels`` the wheel (or the two) it names (0-based); the runner-up verdict, the
     verdict's misfit (0 is a perfect fit) and the margin (runner-up's misfit over the
     verdict's: above 3 is clear)."""
