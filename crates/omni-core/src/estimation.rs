@@ -150,8 +150,8 @@ pub struct PoseFix<T> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Tick<T: Real, const N: usize> {
     dt: T,
-    wheel_speeds: SVector<T, N>,
-    residual: SVector<T, N>,
+    /// The wheel speeds and their slip residual; `None` for a dropped sample.
+    wheels: Option<(SVector<T, N>, SVector<T, N>)>,
     gyro: Option<T>,
     /// The state and covariance after this tick's update.
     state: State<T>,
@@ -261,19 +261,23 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
 
     /// One tick of `dt` s: predict, then fuse the measured wheel speeds (m/s), their slip
     /// residual (`P m`, filtered, e.g. [`crate::Controller::slip_residual`]; zeros to trust
-    /// every wheel alike) and a gyro rate (rad/s). A non-finite input or `dt <= 0` changes
-    /// nothing and returns `false`.
+    /// every wheel alike) and a gyro rate (rad/s).
+    ///
+    /// A measurement that is not finite is left out and the rest still used: a dropped wheel
+    /// sample (any speed or residual non-finite) leaves the prediction and the gyro, a
+    /// non-finite gyro rate leaves the wheels, and with neither the state is predicted
+    /// through the tick (time passes; the covariance grows). Returns `true` when every
+    /// measurement given was used, `false` when one was left out; `dt` not finite and
+    /// positive changes nothing and returns `false`.
     pub fn update(&mut self, wheel_speeds: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>, dt: T) -> bool {
-        let finite = |v: &SVector<T, N>| v.iter().all(|x| x.is_finite());
-        if !(dt.is_finite()
-            && dt > T::zero()
-            && finite(wheel_speeds)
-            && finite(residual)
-            && gyro.is_none_or(|g| g.is_finite()))
-        {
+        if !(dt.is_finite() && dt > T::zero()) {
             return false;
         }
-        self.tick(dt, wheel_speeds, residual, gyro);
+        let finite = |v: &SVector<T, N>| v.iter().all(|x| x.is_finite());
+        let wheels = (finite(wheel_speeds) && finite(residual)).then_some((*wheel_speeds, *residual));
+        let gyro_used = gyro.filter(|g| g.is_finite());
+        let complete = wheels.is_some() && gyro_used.is_some() == gyro.is_some();
+        self.tick(dt, wheels.as_ref(), gyro_used);
         let state_ok = self.x.iter().all(|v| v.is_finite()) && self.p.iter().all(|v| v.is_finite());
         if !state_ok {
             // Unreachable for finite inputs; never let a NaN stay in the state.
@@ -282,16 +286,9 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         }
         self.newest = (self.newest + 1) % H.max(1);
         if let Some(slot) = self.history.get_mut(self.newest) {
-            *slot = Some(Tick {
-                dt,
-                wheel_speeds: *wheel_speeds,
-                residual: *residual,
-                gyro,
-                state: self.x,
-                covariance: self.p,
-            });
+            *slot = Some(Tick { dt, wheels, gyro: gyro_used, state: self.x, covariance: self.p });
         }
-        true
+        complete
     }
 
     /// Fuses a pose fix taken `fix.age` s ago: applied at the tick it was taken, the ticks
@@ -336,7 +333,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         for step in (0..back).rev() {
             let i = (self.newest + H - step) % H;
             let Some(Some(t)) = self.history.get(i).copied() else { break };
-            self.tick(t.dt, &t.wheel_speeds, &t.residual, t.gyro);
+            self.tick(t.dt, t.wheels.as_ref(), t.gyro);
             if let Some(Some(slot)) = self.history.get_mut(i) {
                 slot.state = self.x;
                 slot.covariance = self.p;
@@ -381,8 +378,27 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     }
 
     /// Predict over `dt`, then the wheel and gyro updates.
-    fn tick(&mut self, dt: T, m: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>) {
+    /// Predict over `dt`, then fuse what was measured: the wheels `(m, residual)` and the gyro.
+    fn tick(&mut self, dt: T, wheels: Option<&(SVector<T, N>, SVector<T, N>)>, gyro: Option<T>) {
         self.predict(dt);
+        match wheels {
+            Some((m, residual)) => self.fuse_wheels(m, residual, gyro),
+            // No wheels: nothing tells the robot slides as a whole.
+            None => self.sliding = false,
+        }
+        if let Some(g) = gyro {
+            let mut h = SVector::<T, S>::zeros();
+            h[5] = T::one();
+            h[6] = T::one();
+            let predicted = self.x[5] + self.x[6];
+            self.scalar_update(&h, g - predicted, self.config.gyro * self.config.gyro);
+        }
+        self.settle();
+    }
+
+    /// The wheel speeds' scalar updates, each wheel's noise raised by its slip, all of them
+    /// by the slide derate when the gyro and the wheels disagree on the turn rate.
+    fn fuse_wheels(&mut self, m: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>) {
         let c = self.config;
         // The robot slides as a whole when the gyro and the wheels' least-squares turn rate
         // disagree beyond their noise.
@@ -418,14 +434,6 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             let predicted = h.dot(&self.x);
             self.scalar_update(&h, *s - predicted, sigma * sigma * derate);
         }
-        if let Some(g) = gyro {
-            let mut h = SVector::<T, S>::zeros();
-            h[5] = T::one();
-            h[6] = T::one();
-            let predicted = self.x[5] + self.x[6];
-            self.scalar_update(&h, g - predicted, c.gyro * c.gyro);
-        }
-        self.settle();
     }
 
     /// The wheels' least-squares turn rate, `(D+ m)_omega`, without storing `D+`: from the

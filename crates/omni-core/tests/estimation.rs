@@ -155,6 +155,71 @@ fn latency_compensation_is_exact_without_noise() {
     assert_eq!(before, *late.state().0);
 }
 
+/// Dropped wheel samples (NaN speeds, as a firmware marks a failed encoder read) are left
+/// out, not the whole tick: time still passes, the gyro is still fused, and a late fix still
+/// replays exactly across them. The truth turns at 1.5 rad/s, then at 0.5 rad/s during 100
+/// dropped ticks: the heading follows the gyro's 0.5 rad/s (closed form: 0.15 + 0.05 rad),
+/// where skipping the ticks would lose 0.1 s of time.
+#[test]
+fn a_dropped_wheel_sample_still_uses_the_gyro_and_the_time() {
+    let l = layout();
+    let cfg = EstimatorConfig::<f64>::default();
+    let make = || PoseEstimator::<f64, 4>::new(&l, cfg, Pose::default(), 0.01, 0.01).unwrap();
+    let (mut on_time, mut late) = (make(), make());
+    let dt = 1e-3;
+    let dropped = SVector::<f64, 4>::repeat(f64::NAN);
+    let mut truth = Pose::<f64>::default();
+    let mut fix_pose = None;
+    let mut covariance_before = 0.0;
+    for k in 0..300 {
+        let twist = if (100..200).contains(&k) { Twist::new(0.6, 0.0, 0.5) } else { Twist::new(0.6, 0.0, 1.5) };
+        let (dx, dy, dth) = se2_displacement(&twist, dt);
+        let (s, c) = truth.heading.sin_cos();
+        truth = Pose { x: truth.x + c * dx - s * dy, y: truth.y + s * dx + c * dy, heading: truth.heading + dth };
+        let drop = (100..200).contains(&k);
+        let m = if drop { dropped } else { l.wheel_speeds(&twist) };
+        let r = if drop { dropped } else { SVector::zeros() };
+        let used = on_time.update(&m, &r, Some(twist.omega), dt);
+        assert_eq!(used, !drop, "tick {k}: update() says whether every measurement was used");
+        late.update(&m, &r, Some(twist.omega), dt);
+        if k == 99 {
+            covariance_before = on_time.estimate().pose_covariance[(0, 0)];
+        }
+        if k == 149 {
+            let grown = on_time.estimate().pose_covariance[(0, 0)];
+            assert!(grown > covariance_before, "less certain without wheels: {grown} vs {covariance_before}");
+        }
+        if k == 199 {
+            let e = on_time.estimate();
+            assert!((e.pose.heading - 0.2).abs() < 2e-3, "heading {} after the dropout, truth 0.2", e.pose.heading);
+        }
+        if k == 150 {
+            fix_pose = Some(truth);
+            on_time.fuse_pose(&PoseFix { pose: truth, age: 0.0, position_std: 0.002, heading_std: 0.01 });
+        }
+        if k == 180 {
+            assert!(late.fuse_pose(&PoseFix {
+                pose: fix_pose.unwrap(),
+                age: 30.0 * dt,
+                position_std: 0.002,
+                heading_std: 0.01
+            }));
+        }
+    }
+    let ((sa, pa), (sb, pb)) = (on_time.state(), late.state());
+    assert!((sa - sb).amax() < 1e-12, "a late fix across dropped ticks: states differ by {}", (sa - sb).amax());
+    assert!((pa - pb).amax() < 1e-12 * pa.amax(), "covariances differ");
+    let e = on_time.estimate();
+    assert!((e.pose.heading - truth.heading).abs() < 2e-3, "{} vs {}", e.pose.heading, truth.heading);
+    // A non-finite gyro rate leaves the wheels in use; a bad dt changes nothing.
+    let before = *on_time.state().0;
+    assert!(!on_time.update(&l.wheel_speeds(&Twist::new(0.6, 0.0, 1.5)), &SVector::zeros(), Some(f64::NAN), dt));
+    assert_ne!(before, *on_time.state().0);
+    let before = *on_time.state().0;
+    assert!(!on_time.update(&l.wheel_speeds(&Twist::new(0.6, 0.0, 1.5)), &SVector::zeros(), None, 0.0));
+    assert_eq!(before, *on_time.state().0);
+}
+
 /// One wheel slipping by 0.3 m/s on a six-wheel robot (where the residual points at the
 /// slipping wheel): weighted by its slip residual, the pose error stays at a fraction of what
 /// trusting every wheel alike gives.

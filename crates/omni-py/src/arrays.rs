@@ -179,11 +179,23 @@ pub fn batch<'py>(obj: &Bound<'py, PyAny>, width: usize, name: &str) -> Result<B
 
 /// A number or a 1-D array of numbers (headings, times): the values, and whether it was one number.
 pub fn scalars(obj: &Bound<'_, PyAny>, name: &str) -> Result<(Vec<f64>, bool)> {
+    read_scalars(obj, name, false)
+}
+
+/// [`scalars`] where NaN marks a missing value (a gyro rate not measured); infinity is
+/// still an error.
+pub fn scalars_or_missing(obj: &Bound<'_, PyAny>, name: &str) -> Result<(Vec<f64>, bool)> {
+    read_scalars(obj, name, true)
+}
+
+fn read_scalars(obj: &Bound<'_, PyAny>, name: &str, nan_missing: bool) -> Result<(Vec<f64>, bool)> {
+    let what = if nan_missing { "infinity" } else { "NaN or infinity" };
+    let bad = |x: f64| if nan_missing { x.is_infinite() } else { !x.is_finite() };
     let finite = |v: Vec<f64>, single: bool| -> Result<(Vec<f64>, bool)> {
-        match v.iter().position(|x| !x.is_finite()) {
+        match v.iter().position(|x| bad(*x)) {
             None => Ok((v, single)),
-            Some(_) if single => Err(Error::Shape(format!("{name}: contains NaN or infinity"))),
-            Some(k) => Err(Error::Shape(format!("{name}: contains NaN or infinity (element {k})"))),
+            Some(_) if single => Err(Error::Shape(format!("{name}: contains {what}"))),
+            Some(k) => Err(Error::Shape(format!("{name}: contains {what} (element {k})"))),
         }
     };
     if let Ok(x) = real(obj, name) {

@@ -2,8 +2,13 @@
 //! offline wheel calibration of a run's log) and the layout a scenario's robot runs with.
 //!
 //! The estimator sits behind a mutex, so any thread may use it. Its history is
-//! [`HISTORY`] ticks long: a pose fix stamped up to that many ticks in the past corrects
-//! the present (64 ms at 1 kHz); older fixes are not applied.
+//! [`HISTORY`] ticks long, the same as the simulated firmware's (omni-sim's
+//! `ESTIMATOR_HISTORY`), so every run omni-sim accepts can be replayed: a pose fix stamped up
+//! to that many ticks in the past corrects the present (0.51 s at 1 kHz); older fixes are
+//! not applied.
+//!
+//! A NaN wheel speed marks a dropped sample (a failed encoder read) and a NaN gyro rate a
+//! missing one: omni-core's estimator leaves them out and still uses the rest and the time.
 
 use std::sync::{Mutex, MutexGuard};
 
@@ -16,19 +21,20 @@ use omni_sim::log::Log;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{batch, real, scalars};
+use crate::arrays::{batch, real, scalars, scalars_or_missing};
 use crate::dispatch::{array, for_wheels};
 use crate::errors::{Error, Result, guard};
 use crate::layout::{PyLayout, Recipe};
 use crate::sim::parse_json;
 
-/// Ticks of history for late pose fixes (`H` of omni-core's `PoseEstimator`).
-pub const HISTORY: usize = 64;
+/// Ticks of history for late pose fixes (`H` of omni-core's `PoseEstimator`): omni-sim's.
+pub const HISTORY: usize = omni_sim::run::ESTIMATOR_HISTORY;
 
 /// What the estimator class needs of `PoseEstimator<f64, N, HISTORY>` and its layout.
 trait DynEstimator: Send {
     fn n(&self) -> usize;
-    /// One tick; the inputs are checked by the caller (finite, `dt > 0`).
+    /// One tick; the inputs are checked by the caller (finite or NaN, `dt > 0`). Returns
+    /// whether every measurement was used (false for a dropped sample).
     fn update(&mut self, wheel_speeds: &[f64], gyro: Option<f64>, dt: f64) -> Result<bool>;
     fn fuse(&mut self, fix: &PoseFix<f64>) -> bool;
     fn estimate(&self) -> Estimate<f64>;
@@ -310,15 +316,19 @@ impl PyPoseEstimator {
                 return Err(Error::Shape(format!("wheel_speeds: expected one sample ({n},), use run() for many")));
             }
             let m = b.data().to_vec();
-            if !m.iter().all(|x| x.is_finite()) {
-                return Err(Error::Shape("wheel_speeds: contains NaN or infinity".into()));
+            if m.iter().any(|x| x.is_infinite()) {
+                return Err(Error::Shape("wheel_speeds: contains infinity (NaN marks a dropped sample)".into()));
             }
-            let g = gyro.filter(|g| !g.is_none()).map(|g| finite(g, "gyro")).transpose()?;
+            let g = match gyro.filter(|g| !g.is_none()) {
+                Some(g) => Some(real(g, "gyro").map_err(Error::Shape)?),
+                None => None,
+            };
+            if g.is_some_and(f64::is_infinite) {
+                return Err(Error::Shape("gyro: infinite (NaN or None marks a missing rate)".into()));
+            }
             let dt = nonnegative(dt, "dt", true)?;
             let mut s = self.lock()?;
-            if !s.update(&m, g, dt)? {
-                return Err(Error::Internal("the estimator refused a checked sample".into()));
-            }
+            s.update(&m, g, dt)?;
             Ok(s.estimate().pose)
         })?;
         Ok(PyArray1::from_slice(py, &[p.x, p.y, p.heading]))
@@ -393,13 +403,16 @@ impl PyPoseEstimator {
                 )));
             }
             let speeds = speeds.data().to_vec();
-            if let Some(j) = speeds.chunks_exact(n).position(|r| !r.iter().all(|v| v.is_finite())) {
-                return Err(Error::Shape(format!("wheel_speeds: contains NaN or infinity (row {j})")));
+            if let Some(j) = speeds.chunks_exact(n).position(|r| r.iter().any(|v| v.is_infinite())) {
+                return Err(Error::Shape(format!(
+                    "wheel_speeds: contains infinity (row {j}; NaN marks a dropped sample)"
+                )));
             }
             let gyro = match gyro.filter(|g| !g.is_none()) {
                 None => None,
                 Some(g) => {
-                    let (g, single) = scalars(g, "gyro")?;
+                    // NaN marks a tick without a gyro rate.
+                    let (g, single) = scalars_or_missing(g, "gyro")?;
                     if single || g.len() != k {
                         return Err(Error::Shape(format!("gyro: expected shape ({k},), got {} values", g.len())));
                     }
@@ -436,9 +449,8 @@ impl PyPoseEstimator {
                 for j in 0..k {
                     let dt = if j == 0 { t[1] - t[0] } else { t[j] - t[j - 1] };
                     let g = gyro.as_ref().map(|g| g[j]);
-                    if !est.update(&speeds[j * n..(j + 1) * n], g, dt)? {
-                        return Err(Error::Internal(format!("the estimator refused the checked sample {j}")));
-                    }
+                    // A dropped sample (NaN) is left out by the estimator itself.
+                    est.update(&speeds[j * n..(j + 1) * n], g, dt)?;
                     while let Some((ft, fix)) = fix_list.get(next) {
                         if *ft > t[j] {
                             break;

@@ -90,10 +90,53 @@ def test_run_equals_update_and_fuse_one_by_one() -> None:
     np.testing.assert_array_equal(a.pose, b.pose)
 
 
+def test_dropped_samples_are_left_out_and_the_gyro_and_time_still_used() -> None:
+    """NaN rim speeds mark dropped samples: the estimator predicts through them and fuses
+    the gyro. The truth (numpy, closed form) turns at 1.5 rad/s, then at 0.5 rad/s during
+    100 dropped ticks, then at 1.5 again: its heading is 0.15 + 0.05 + 0.15 rad."""
+    layout = od.Layout.symmetric4(np.radians(30.0), 0.08)
+    dt, k = 0.001, 300
+    t = dt * np.arange(1, k + 1)
+    omega = np.where((np.arange(k) >= 100) & (np.arange(k) < 200), 0.5, 1.5)
+    twists = np.stack([np.full(k, 0.6), np.zeros(k), omega], axis=1)
+    speeds = layout.to_wheel_speeds(twists)
+    speeds[100:200] = np.nan
+    heading_truth = np.cumsum(omega) * dt
+    e = od.PoseEstimator(layout)
+    x, y, h, cov = e.run(t, speeds, omega)
+    assert abs(h[199] - heading_truth[199]) < 2e-3, (h[199], heading_truth[199])
+    assert abs(h[-1] - heading_truth[-1]) < 2e-3, (h[-1], heading_truth[-1])
+    assert cov[199, 0, 0] > cov[99, 0, 0], "the position grows less certain without wheels"
+    # One sample at a time gives the same, and a NaN gyro rate is a missing one.
+    f = od.PoseEstimator(layout)
+    for j in range(k):
+        f.update(speeds[j], omega[j] if j != 250 else np.nan, dt=dt)
+    g = od.PoseEstimator(layout)
+    g.run(t, speeds, np.where(np.arange(k) == 250, np.nan, omega))
+    np.testing.assert_allclose(f.pose, g.pose, rtol=0, atol=1e-12)
+    assert abs(f.pose[2] - heading_truth[-1]) < 2e-3
+
+
+def test_estimate_runs_through_a_log_with_dropped_samples() -> None:
+    """A run with the dropped-sample fault (NaN in every measured_k for 20 ms) is estimated
+    through. The firmware brakes while it has no sample, so the wheels lock and the robot
+    slides on at 1 m/s with its rims at 0.2 m/s for about 50 ms: a rigid motion that neither
+    the wheels' residual nor the gyro can see (measured: 4.6 cm at worst, 1.3 mm at the end,
+    against 1.8 cm and 1.2 mm without the fault); the camera's fixes pull it back."""
+    s = od.load_scenario(SCENARIOS / "slip_patch.toml")
+    s = od.apply_overrides(s, {"sim.log_every": 1})
+    s.setdefault("fault", []).append({"kind": "dropped_sample", "wheel": 0, "start": 1.0, "end": 1.02})
+    r = od.simulate(s)
+    assert np.isnan(r.wheel("measured")).any(), "the fault should drop samples"
+    path = od.estimate(r)
+    err = np.hypot(path.x - r.log["x"], path.y - r.log["y"])
+    assert np.isfinite(err).all() and err.max() < 0.06 and err[-1] < 0.003, (err.max(), err[-1])
+
+
 @pytest.mark.parametrize(
     "call",
     [
-        lambda e: e.update([np.nan, 0, 0, 0], dt=0.001),
+        lambda e: e.update([np.inf, 0, 0, 0], dt=0.001),
         lambda e: e.update([0, 0, 0, 0], np.inf, dt=0.001),
         lambda e: e.update([0, 0, 0], dt=0.001),
         lambda e: e.update([0, 0, 0, 0], dt=0.0),
@@ -101,10 +144,10 @@ def test_run_equals_update_and_fuse_one_by_one() -> None:
         lambda e: e.fuse_pose(np.nan, 0, 0),
         lambda e: e.fuse_pose(0, 0, 0, age=-1.0),
         lambda e: e.fuse_pose(0, 0, 0, position_std=0.0),
-        lambda e: e.run([0.001, 0.002], [[0, 0, 0, 0], [0, np.nan, 0, 0]]),
+        lambda e: e.run([0.001, 0.002], [[0, 0, 0, 0], [0, -np.inf, 0, 0]]),
         lambda e: e.run([0.001, 0.002], np.zeros((3, 4))),
         lambda e: e.run([0.002, 0.001], np.zeros((2, 4))),
-        lambda e: e.run([0.001, 0.002], np.zeros((2, 4)), [0.0, np.nan]),
+        lambda e: e.run([0.001, 0.002], np.zeros((2, 4)), [0.0, np.inf]),
         lambda e: e.run([0.001, 0.002], np.zeros((2, 4)), None, [[0.001, 0, 0, np.nan, 0]]),
         lambda e: e.run([0.001, 0.002], np.zeros((2, 4)), None, [[0.001, 0, 0]]),
     ],

@@ -55,14 +55,16 @@ def estimate(
     would: the rim speeds it measured (``measured_k``), its gyro (when the run had one and
     ``gyro``) and the pose sensor's frames with their age (when ``fixes``, with the sensor's
     noise as their standard deviations). ``settings`` override the estimator's
-    (:attr:`PoseEstimator.DEFAULTS`). The log must hold every tick (``sim.log_every = 1``)."""
+    (:attr:`PoseEstimator.DEFAULTS`). The log must hold every tick (``sim.log_every = 1``);
+    dropped samples (NaN rim speeds, the ``dropped_sample`` fault) and ticks without a gyro
+    rate are left out by the estimator, which still uses the rest and the time."""
     log = result.log
     layout = scenario_layout(result.scenario)
     est = PoseEstimator(layout, **settings)
     t = np.asarray(log["t"], dtype=float)
     speeds = result.wheel("measured")
     g = np.asarray(log.get("gyro", np.full(len(t), np.nan)), dtype=float)
-    gyro_rates = g if gyro and np.isfinite(g).all() else None
+    gyro_rates = g if gyro and np.isfinite(g).any() else None
     f = _log_fixes(log) if fixes else None
     pose = result.scenario.get("sensors", {}).get("pose", {})
     position_std = max(float(pose.get("noise_m", 0.0)), 1e-4)
