@@ -174,7 +174,9 @@ pub struct Estimate<T> {
 }
 
 /// The pose estimator of an `N`-wheel robot, with a history of `H` ticks for late fixes
-/// (48 ms at 1 kHz by default).
+/// (48 ms at 1 kHz by default: SSL-Vision's latency is about 30 ms). Each tick of history
+/// holds about `2N + 60` scalars (about 270 bytes at f32, N = 4), so firmware sizes `H` to its
+/// camera's latency; omni-sim's simulated firmware and omnidrive use 512 (0.51 s).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PoseEstimator<T: Real, const N: usize, const H: usize = 48> {
     config: EstimatorConfig<T>,
