@@ -79,6 +79,62 @@ pub fn critical_torque(phi_deg: f64, ratio: f64) -> (f64, f64) {
     (max_slip, plant.body_twist().vx)
 }
 
+/// Section 7's limit example, the top speed as the motor axes turn towards 90 degrees, driven
+/// as Section 8 says to drive without slipping: the symmetric robot with motor axes at
+/// `phi_deg` drives forward in the pattern (1,-1,-1,1) from rest, each motor at
+/// `V = min(volts, step + E)` with `E` its back-EMF (re-measured every 1 ms) and `step` the
+/// voltage step (Section 8's `V0`: [`no_slip_voltage`]; `volts` for a plain start at full
+/// voltage), on an ideal supply (no battery
+/// resistance) and a stiff friction law (`slip_speed` 0.1 mm/s), for `duration` s. Returns
+/// the forward speed reached (m/s) and each wheel's rim speed (m/s).
+///
+/// The paper: a wheel rolls at `v cos(phi)` when the robot drives forward at `v`, so a motor
+/// whose wheel can reach `v_max` drives the robot up to `v_max / cos(phi)`, "infinitely fast"
+/// at 90 degrees, were it not for the rollers' bearing friction, which grows with their spin
+/// `v sin(phi)` and which the wheels must overcome with `tan(phi)` times its force: near 90
+/// degrees the grip runs out first, and the top speed falls again. (Started at full voltage
+/// instead, a robot at 85 degrees slips its wheels for good: measured in the tests.)
+///
+/// # Errors
+///
+/// The [`SimError`] of building the robot (a `phi_deg` outside the layout's range).
+pub fn top_speed(phi_deg: f64, volts: f64, step: f64, duration: f64) -> Result<(f64, SVector<f64, 4>), SimError> {
+    let mut s = Scenario::default();
+    s.robot.layout = crate::scenario::LayoutSpec::Symmetric4 { phi_deg, radius: 0.08 };
+    // A stiff friction law (creep 0.1 mm/s at the limit), so that the rims roll at the
+    // kinematic speed to within 0.2 mm/s.
+    s.floor.slip_speed = 1e-4;
+    let mut params = build::<4>(&s)?.plant;
+    params.battery.resistance = 0.0;
+    let mut plant = Plant::new(params);
+    let pattern = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0);
+    let h = 1e-3;
+    let mut v = SVector::<f64, 4>::zeros();
+    for _ in 0..(duration / h).round() as usize {
+        for (i, d) in plant.params.drives.iter().enumerate() {
+            let emf = d.back_emf_constant * d.gear_ratio * plant.wheel_speed[i] * pattern[i];
+            v[i] = pattern[i] * volts.min(step + emf.max(0.0));
+        }
+        plant.step(&Input::Voltages(v), &WheelFaults::default(), h);
+    }
+    Ok((plant.body_twist().vx, plant.rim_speeds()))
+}
+
+/// Section 8's "largest voltage the wheels do not slip at" (the paper finds it by holding the
+/// robot and raising the voltage): the stall voltage whose motor force at the rim is `share`
+/// of the static traction limit `mu m g / N`, `V0 = share mu N R r / (G k_t eta)` for the
+/// scenario's motor (the wheels then grip with `1 - share` to spare).
+///
+/// # Errors
+///
+/// The [`SimError`] of building the scenario's model.
+pub fn no_slip_voltage(s: &Scenario, share: f64) -> Result<f64, SimError> {
+    let model = build::<4>(s)?;
+    let d = &model.plant.drives[0];
+    let traction = s.floor.mu * s.robot.mass * omni_core::traction::GRAVITY / 4.0;
+    Ok(share * traction * d.resistance * d.wheel_radius / (d.gear_ratio * d.torque_constant * d.efficiency))
+}
+
 /// Odometry from logged wheel speeds by exact SE(2) integration of a twist estimator.
 pub fn odometry<const N: usize>(
     dt: f64,
