@@ -1,19 +1,19 @@
-//! The wheel-geometry calibration offline, from a run's log: omni-core's
-//! [`ReferenceWindow`] and [`WheelCalibration`] fed the log's rows in time order, exactly as
-//! firmware would feed them online (one code path for both).
+//! The wheel-geometry calibration offline, from a run's log or a real robot's samples:
+//! omni-core's [`ReferenceWindow`] and [`WheelCalibration`] fed the rows in time order,
+//! exactly as firmware would feed them online (one code path for both).
 //!
-//! Columns used: `t`, `measured_0..` (the firmware's rim speeds, sampled at the start of a
-//! row's tick: the mean over the tick before it), `slip_flag`, and the pose sensor's frames
-//! (`pose_meas_x`, `pose_meas_y`, `pose_meas_heading`, `pose_meas_age`, finite on the rows
-//! where a frame arrived). Log every tick (`sim.log_every = 1`) so that the rim speeds cover
-//! the whole time.
+//! The input is [`Samples`]: the firmware's rim speeds, its slip flags and the pose sensor's
+//! frames (with the timing stated there). From a simulated run, [`calibrate`] takes them
+//! from the log ([`Samples::from_log`]): log every tick (`sim.log_every = 1`) so that the
+//! rim speeds cover the whole time.
 
 use nalgebra::SVector;
+use omni_core::Layout;
 use omni_core::calibration::{CalibrationConfig, ReferenceWindow, WheelCalibration, WheelEstimate};
-use omni_core::{Layout, Pose};
 
 use crate::SimError;
 use crate::log::Log;
+use crate::samples::Samples;
 
 /// Wheel samples of history for late frames: 0.25 s at 1 kHz (SSL-Vision's latency is 30 ms).
 const HISTORY: usize = 256;
@@ -39,37 +39,38 @@ pub struct CalibrationFit<const N: usize> {
 ///
 /// # Errors
 ///
-/// [`SimError::Invalid`] when the log lacks a column, has no pose-sensor frames, or no window
-/// could be used; [`SimError::Core`] for an invalid `window`.
+/// [`SimError::Invalid`] when the log lacks a column, or [`calibrate_samples`]'s.
 pub fn calibrate<const N: usize>(
     log: &Log,
     layout: &Layout<f64, N>,
     window: f64,
 ) -> Result<CalibrationFit<N>, SimError> {
-    let col = |name: &str| log.column(name).ok_or_else(|| SimError::invalid("log", format!("no column {name}")));
-    let t = col("t")?;
-    let slip = col("slip_flag")?;
-    let (px, py, ph, age) =
-        (col("pose_meas_x")?, col("pose_meas_y")?, col("pose_meas_heading")?, col("pose_meas_age")?);
-    let measured: Vec<&[f64]> = (0..N).map(|k| col(&format!("measured_{k}"))).collect::<Result<_, _>>()?;
-    if !px.iter().any(|x| x.is_finite()) {
+    calibrate_samples(&Samples::<N>::from_log(log)?, layout, window)
+}
+
+/// [`calibrate`] on the firmware's samples, from any log (a real robot's included).
+///
+/// # Errors
+///
+/// [`SimError::Invalid`] when there are no pose-sensor frames, or no window could be used;
+/// [`SimError::Core`] for an invalid `window`.
+pub fn calibrate_samples<const N: usize>(
+    samples: &Samples<N>,
+    layout: &Layout<f64, N>,
+    window: f64,
+) -> Result<CalibrationFit<N>, SimError> {
+    if !samples.has_fixes() {
         return Err(SimError::invalid("log", "no pose-sensor frames (enable sensors.pose)"));
     }
     let config = CalibrationConfig { memory: 1e12, ..CalibrationConfig::default() };
     let mut cal = WheelCalibration::new(layout, config).map_err(SimError::core("calibration"))?;
     let mut windows = ReferenceWindow::<f64, N, HISTORY>::new(window).map_err(SimError::core("calibration"))?;
     let (mut formed, mut used) = (0, 0);
-    let mut previous_end = 0.0;
-    for k in 0..t.len() {
-        // Row k's tick runs [t_k - dt, t_k]; its sample is the mean over the tick before.
-        let dt = t[k] - previous_end;
-        previous_end = t[k];
-        let start = t[k] - dt;
-        let speeds = SVector::<f64, N>::from_fn(|i, _| measured[i][k]);
-        windows.add_wheel_sample(start, dt, &speeds, slip[k] > 0.5);
-        if px[k].is_finite() {
-            let pose = Pose { x: px[k], y: py[k], heading: ph[k] };
-            if let Some(sample) = windows.add_frame(start - age[k], pose) {
+    for row in samples.rows() {
+        // The row's sample is the mean over the tick that ended when its own tick started.
+        windows.add_wheel_sample(row.start, row.dt, row.wheel_speeds, row.slipping);
+        for f in row.fixes {
+            if let Some(sample) = windows.add_frame(row.start - f.age, f.pose) {
                 formed += 1;
                 used += usize::from(cal.update(&sample.wheel_speeds, &sample.reference, sample.slipping));
             }

@@ -27,9 +27,11 @@ pub mod model;
 pub mod plant;
 pub mod report;
 pub mod run;
+pub mod samples;
 pub mod scenario;
 pub mod sensors;
 pub mod summary;
+pub mod wiring;
 
 pub use error::SimError;
 pub use run::{RunResult, run};
