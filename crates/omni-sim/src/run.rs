@@ -183,17 +183,7 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
     // Plain wheel odometry (D+ m, exact SE(2)), logged beside the estimate for comparison.
     let mut odometry = omni_core::Odometry::new(Pose::default(), 0.0);
     let harness = Harness::<N>::new(&s.robot.wiring)?;
-    let voltage_models = model.config.motors.map(|m| m.voltage_model());
-    let mut self_test = if s.command.self_test {
-        let cfg = omni_core::wiring::WiringTestConfig::for_robot(
-            &model.robot,
-            &voltage_models,
-            &model.config.traction_limits,
-        );
-        Some(omni_core::wiring::WiringTest::new(cfg).map_err(SimError::core("command.self_test"))?)
-    } else {
-        None
-    };
+    let mut self_test = if s.command.self_test { Some(crate::wiring::SelfTest::new(&model)?) } else { None };
     let mut wiring_report = None;
     let mut plant = Plant::new(model.plant);
     let h = s.sim.step;
@@ -279,7 +269,7 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
                 let pose = seen.map(|f| (f.x, f.y, f.heading));
                 let v = w.step(&sample, gyro_rate, pose, dt);
                 if w.is_done() {
-                    wiring_report = w.report(controller.robot(), &voltage_models);
+                    wiring_report = w.report();
                 }
                 Some(v)
             }
@@ -419,8 +409,7 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
     progress(1.0);
     let mut summary = summarize(s, &log, &plant);
     if let Some(r) = wiring_report {
-        summary.wiring = Some(format!("{:?} (runner-up {:?}, misfit {:.3})", r.verdict, r.runner_up, r.misfit));
-        summary.wiring_margin = Some(r.margin);
+        summary.set_wiring(&r);
     }
     Ok(RunResult { log, summary })
 }

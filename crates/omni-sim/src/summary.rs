@@ -76,10 +76,21 @@ pub struct Summary {
     pub energy_balance_error_j: f64,
     /// Newton iterations per plant step, the largest.
     pub solver_iterations_max: usize,
-    /// The wiring self-test's verdict (`Consistent`, `InvertedMotor(2)`, ...), when it ran.
+    /// The wiring self-test's verdict as text (`Consistent (runner-up ..., misfit ...)`,
+    /// `InvertedMotor(2) (...)`, ...), when it ran; the same as data in the keys below.
     pub wiring: Option<String>,
     /// How sure it is: the runner-up's misfit over the verdict's (above 3 is clear).
     pub wiring_margin: Option<f64>,
+    /// The verdict's fault (`Consistent`, `InvertedMotor`, `SwappedWheels`, ...).
+    pub wiring_fault: Option<String>,
+    /// The wheels it names (0-based; empty for `Consistent`).
+    pub wiring_wheels: Option<Vec<usize>>,
+    /// The runner-up's fault.
+    pub wiring_runner_up: Option<String>,
+    /// The wheels the runner-up names.
+    pub wiring_runner_up_wheels: Option<Vec<usize>>,
+    /// The verdict's unexplained share of the measurements (0 is a perfect fit).
+    pub wiring_misfit: Option<f64>,
     /// Simulated seconds per wall-clock second (set by the caller that timed the run).
     pub sim_seconds_per_wall_second: Option<f64>,
 }
@@ -196,11 +207,29 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         solver_iterations_max: iterations,
         wiring: None,
         wiring_margin: None,
+        wiring_fault: None,
+        wiring_wheels: None,
+        wiring_runner_up: None,
+        wiring_runner_up_wheels: None,
+        wiring_misfit: None,
         sim_seconds_per_wall_second: None,
     }
 }
 
 impl Summary {
+    /// Records the wiring self-test's report, as text (`wiring`) and as data.
+    pub fn set_wiring(&mut self, r: &omni_core::wiring::WiringReport<f64>) {
+        let (fault, wheels) = crate::wiring::fault_parts(r.verdict);
+        let (runner_up, runner_up_wheels) = crate::wiring::fault_parts(r.runner_up);
+        self.wiring = Some(crate::wiring::describe(r));
+        self.wiring_margin = Some(r.margin);
+        self.wiring_fault = Some(fault.to_string());
+        self.wiring_wheels = Some(wheels);
+        self.wiring_runner_up = Some(runner_up.to_string());
+        self.wiring_runner_up_wheels = Some(runner_up_wheels);
+        self.wiring_misfit = Some(r.misfit);
+    }
+
     /// The summary as a table for a terminal.
     pub fn table(&self) -> String {
         let mut rows: Vec<(String, String)> = vec![

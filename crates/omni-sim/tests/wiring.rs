@@ -120,3 +120,73 @@ fn without_the_pose_sensor_a_symmetric_swap_is_reported_ambiguous() {
         assert!(got.starts_with(&format!("InvertedEncoder({k}) ")) && margin > 1.5, "{got} {margin}");
     }
 }
+
+/// The self-test's analysis from the log (the logged measurements replayed through a fresh
+/// `WiringTest`) gives exactly the verdict, misfit and margin the firmware gave in the loop,
+/// for correct wiring and a planted fault of every kind, on two layouts.
+#[test]
+fn the_analysis_of_a_self_test_log_gives_the_firmwares_verdict() {
+    let cases = |n: usize| {
+        vec![
+            WiringSpec::default(),
+            WiringSpec { swapped_wheels: Some([0, n - 1]), ..WiringSpec::default() },
+            WiringSpec { swapped_motors: Some([1, 2]), ..WiringSpec::default() },
+            WiringSpec { swapped_encoders: Some([0, 1]), ..WiringSpec::default() },
+            WiringSpec { inverted_motors: vec![n - 1], ..WiringSpec::default() },
+            WiringSpec { inverted_encoders: vec![1], ..WiringSpec::default() },
+        ]
+    };
+    let layouts = [presets()[1].clone(), presets()[0].clone()];
+    let mut named = 0;
+    for (name, layout) in layouts {
+        let n = omni_sim::model::wheel_count(&layout);
+        for wiring in cases(n) {
+            let mut s = Scenario::default();
+            s.robot.layout = layout.clone();
+            s.robot.wiring = wiring.clone();
+            s.command.self_test = true;
+            s.sim.duration = 0.6 * n as f64 + 0.05;
+            let r = run(&s, &mut |_| {}).unwrap();
+            let report = omni_sim::with_wheel_count!(n, N => omni_sim::wiring::analyse_log::<N>(&s, &r.log)).unwrap();
+            let (fault, wheels) = omni_sim::wiring::fault_parts(report.verdict);
+            let (runner_up, runner_up_wheels) = omni_sim::wiring::fault_parts(report.runner_up);
+            let summary = &r.summary;
+            assert_eq!(
+                summary.wiring.as_deref(),
+                Some(omni_sim::wiring::describe(&report).as_str()),
+                "{name} {wiring:?}"
+            );
+            assert_eq!(summary.wiring_fault.as_deref(), Some(fault), "{name} {wiring:?}");
+            assert_eq!(summary.wiring_wheels.as_ref(), Some(&wheels), "{name} {wiring:?}");
+            assert_eq!(summary.wiring_runner_up.as_deref(), Some(runner_up), "{name} {wiring:?}");
+            assert_eq!(summary.wiring_runner_up_wheels.as_ref(), Some(&runner_up_wheels), "{name} {wiring:?}");
+            assert_eq!(summary.wiring_misfit, Some(report.misfit), "{name} {wiring:?}");
+            assert_eq!(summary.wiring_margin, Some(report.margin), "{name} {wiring:?}");
+            named += usize::from(fault != "Consistent");
+        }
+    }
+    assert_eq!(named, 10, "every planted fault is named");
+}
+
+/// A log that is not a self-test run, one too short for the test, and one that skips ticks
+/// are refused with the field named, never analysed.
+#[test]
+fn the_analysis_refuses_a_log_that_is_not_a_whole_self_test_run() {
+    let demo = Scenario::default();
+    let r = run(&demo, &mut |_| {}).unwrap();
+    let e = omni_sim::wiring::analyse_log::<4>(&demo, &r.log).unwrap_err();
+    assert!(matches!(&e, omni_sim::SimError::Invalid { field, .. } if field == "command.self_test"), "{e}");
+    let mut short = Scenario::default();
+    short.command.self_test = true;
+    short.sim.duration = 1.0;
+    let r = run(&short, &mut |_| {}).unwrap();
+    assert!(r.summary.wiring.is_none());
+    let e = omni_sim::wiring::analyse_log::<4>(&short, &r.log).unwrap_err();
+    assert!(e.to_string().contains("ends before the wiring self-test is done"), "{e}");
+    let mut sparse = short.clone();
+    sparse.sim.log_every = 2;
+    sparse.sim.duration = 2.45;
+    let r = run(&sparse, &mut |_| {}).unwrap();
+    let e = omni_sim::wiring::analyse_log::<4>(&sparse, &r.log).unwrap_err();
+    assert!(matches!(&e, omni_sim::SimError::Invalid { field, .. } if field == "sim.log_every"), "{e}");
+}
