@@ -511,47 +511,210 @@ pub fn _scenario_layout_of(json: &str) -> PyResult<PyLayout> {
     Ok(guard(|| scenario_layout_of(&parse_json(json, None)?))?)
 }
 
+use omni_sim::SimError;
+use omni_sim::samples::{LoggedFix, Samples};
+
 /// What `_calibrate` returns: the corrected layout, radius scales, angle offsets (rad),
 /// their standard deviations, windows formed and used.
 type Fit = (PyLayout, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, usize, usize);
 
+/// A run's log from its columns (name to array; NaN where nothing was measured).
+fn log_of(columns: &Bound<'_, PyDict>) -> Result<Log> {
+    let mut cols = Vec::with_capacity(columns.len());
+    for (k, v) in columns.iter() {
+        let name: String = k.extract()?;
+        // Columns hold NaN where nothing was measured: read as they are.
+        let values: Vec<f64> = match v.cast::<PyArray1<f64>>() {
+            Ok(a) => a.to_vec().map_err(|e| Error::Shape(format!("log column {name}: {e}")))?,
+            Err(_) => v.extract().map_err(|e| Error::Shape(format!("log column {name}: {e}")))?,
+        };
+        cols.push((name, values));
+    }
+    Ok(Log::from_columns(cols)?)
+}
+
+/// A scenario (JSON) whose log must hold every tick for `what`.
+fn every_tick(json: &str, what: &str) -> Result<omni_sim::Scenario> {
+    let s = parse_json(json, None)?;
+    if s.sim.log_every != 1 {
+        return Err(Error::Scenario(format!(
+            "{what} needs a log of every tick (sim.log_every = 1), this run logged every {}",
+            s.sim.log_every
+        )));
+    }
+    Ok(s)
+}
+
+/// The fit as `_calibrate` returns it.
+fn fit_out<const N: usize>(fit: &omni_sim::calibrate::CalibrationFit<N>) -> Result<Fit> {
+    Ok((
+        PyLayout::from_recipe(wheels_recipe(fit.layout.wheels()))?,
+        fit.radius_scales.iter().copied().collect(),
+        fit.wheels.iter().map(|w| w.angle_offset).collect(),
+        fit.wheels.iter().map(|w| w.radius_std).collect(),
+        fit.wheels.iter().map(|w| w.angle_std).collect(),
+        fit.windows,
+        fit.used,
+    ))
+}
+
+/// The firmware's samples from arrays: `t` (k,) s; `wheel_speeds` (k, n) m/s (NaN: a dropped
+/// sample); `gyro` (k,) rad/s or None; `slipping` (k,) bools or None; `fixes` (m, 5) rows
+/// (arrival, x, y, heading, age) or None. Shapes are checked here (ShapeError); values by
+/// omni-sim's `Samples::new`, whose complaints about these arguments are ShapeErrors too.
+fn samples_of<const N: usize>(
+    t: &Bound<'_, PyAny>,
+    wheel_speeds: &Bound<'_, PyAny>,
+    gyro: Option<&Bound<'_, PyAny>>,
+    slipping: Option<&Bound<'_, PyAny>>,
+    fixes: Option<&Bound<'_, PyAny>>,
+) -> Result<Samples<N>> {
+    let (t, single) = scalars(t, "t")?;
+    if single {
+        return Err(Error::Shape("t: expected shape (k,), got a number".into()));
+    }
+    let k = t.len();
+    let speeds = batch(wheel_speeds, N, "wheel_speeds")?;
+    if speeds.single || speeds.rows != k {
+        return Err(Error::Shape(format!(
+            "wheel_speeds: expected shape ({k}, {N}) for {k} times and the layout's {N} wheels, got {} rows",
+            speeds.rows
+        )));
+    }
+    let speeds: Vec<SVector<f64, N>> = speeds.data().chunks_exact(N).map(SVector::from_column_slice).collect();
+    let gyro = match gyro.filter(|g| !g.is_none()) {
+        None => Vec::new(),
+        Some(g) => {
+            let (g, single) = scalars(g, "gyro")?;
+            if single || g.len() != k {
+                return Err(Error::Shape(format!("gyro: expected shape ({k},), got {} values", g.len())));
+            }
+            g
+        }
+    };
+    let slipping = match slipping.filter(|s| !s.is_none()) {
+        None => Vec::new(),
+        Some(s) => {
+            let s: Vec<bool> = s
+                .extract()
+                .or_else(|_| s.call_method0("tolist").and_then(|l| l.extract()))
+                .map_err(|_| Error::Shape("slipping: expected a sequence of bools, shape (k,)".into()))?;
+            if s.len() != k {
+                return Err(Error::Shape(format!("slipping: expected shape ({k},), got {} values", s.len())));
+            }
+            s
+        }
+    };
+    let fixes = match fixes.filter(|f| !f.is_none()) {
+        None => Vec::new(),
+        Some(f) => {
+            let b = batch(f, 5, "fixes")?;
+            b.data()
+                .chunks_exact(5)
+                .map(|r| LoggedFix { arrival: r[0], pose: Pose { x: r[1], y: r[2], heading: r[3] }, age: r[4] })
+                .collect()
+        }
+    };
+    Samples::new(t, speeds, gyro, slipping, fixes).map_err(|e| match e {
+        SimError::Invalid { field, message }
+            if ["t", "wheel_speeds", "gyro", "slipping", "fixes"].contains(&field.as_str()) =>
+        {
+            Error::Shape(format!("{field}: {message}"))
+        }
+        e => e.into(),
+    })
+}
+
 /// omni-sim's offline calibration of a run's log (columns as arrays) with the scenario
 /// (JSON) that ran, over windows of `window` s.
 #[pyfunction]
-pub fn _calibrate(json: &str, columns: &Bound<'_, PyDict>, window: f64) -> PyResult<Fit> {
+pub fn _calibrate_log(json: &str, columns: &Bound<'_, PyDict>, window: f64) -> PyResult<Fit> {
     Ok(guard(|| {
-        let s = parse_json(json, None)?;
-        if s.sim.log_every != 1 {
-            return Err(Error::Scenario(format!(
-                "calibrate needs a log of every tick (sim.log_every = 1), this run logged every {}",
-                s.sim.log_every
-            )));
-        }
-        let mut cols = Vec::with_capacity(columns.len());
-        for (k, v) in columns.iter() {
-            let name: String = k.extract()?;
-            // Columns hold NaN where nothing was measured: read as they are.
-            let values: Vec<f64> = match v.cast::<PyArray1<f64>>() {
-                Ok(a) => a.to_vec().map_err(|e| Error::Shape(format!("log column {name}: {e}")))?,
-                Err(_) => v.extract().map_err(|e| Error::Shape(format!("log column {name}: {e}")))?,
-            };
-            cols.push((name, values));
-        }
-        let log = Log::from_columns(cols)?;
+        let s = every_tick(json, "calibrate")?;
+        let log = log_of(columns)?;
         let n = omni_sim::model::wheel_count(&s.robot.layout);
         for_wheels!(n, N => (|| -> Result<Fit> {
             let layout = omni_sim::model::build_layout::<N>(&s.robot.layout)?;
-            let fit = omni_sim::calibrate::calibrate::<N>(&log, &layout, window)?;
-            let corrected = PyLayout::from_recipe(wheels_recipe(fit.layout.wheels()))?;
-            Ok((
-                corrected,
-                fit.radius_scales.iter().copied().collect(),
-                fit.wheels.iter().map(|w| w.angle_offset).collect(),
-                fit.wheels.iter().map(|w| w.radius_std).collect(),
-                fit.wheels.iter().map(|w| w.angle_std).collect(),
-                fit.windows,
-                fit.used,
-            ))
+            fit_out(&omni_sim::calibrate::calibrate::<N>(&log, &layout, window)?)
+        })())
+    })?)
+}
+
+/// omni-sim's offline calibration of the firmware's samples (see `samples_of`) of a robot
+/// with the nominal `layout`, over windows of `window` s: the path `_calibrate_log` ends in.
+#[pyfunction]
+#[pyo3(signature = (layout, t, wheel_speeds, fixes, slipping = None, window = 1.0))]
+pub fn _calibrate(
+    layout: &PyLayout,
+    t: &Bound<'_, PyAny>,
+    wheel_speeds: &Bound<'_, PyAny>,
+    fixes: &Bound<'_, PyAny>,
+    slipping: Option<&Bound<'_, PyAny>>,
+    window: f64,
+) -> PyResult<Fit> {
+    Ok(guard(|| {
+        let n = layout.inner.n();
+        for_wheels!(n, N => (|| -> Result<Fit> {
+            let l = layout
+                .inner
+                .as_any()
+                .downcast_ref::<Layout<f64, N>>()
+                .ok_or_else(|| Error::Internal(format!("a {n}-wheel layout is not a Layout<{N}>")))?;
+            let samples = samples_of::<N>(t, wheel_speeds, None, slipping, Some(fixes))?;
+            fit_out(&omni_sim::calibrate::calibrate_samples::<N>(&samples, l, window)?)
+        })())
+    })?)
+}
+
+/// What the wiring analyses return: fault, its wheels, runner-up, its wheels, misfit,
+/// margin, and the verdict as the summary's text.
+type WiringOut = (String, Vec<usize>, String, Vec<usize>, f64, f64, String);
+
+fn wiring_out(r: &omni_core::wiring::WiringReport<f64>) -> WiringOut {
+    let (fault, wheels) = omni_sim::wiring::fault_parts(r.verdict);
+    let (runner_up, runner_up_wheels) = omni_sim::wiring::fault_parts(r.runner_up);
+    (
+        fault.to_string(),
+        wheels,
+        runner_up.to_string(),
+        runner_up_wheels,
+        r.misfit,
+        r.margin,
+        omni_sim::wiring::describe(r),
+    )
+}
+
+/// omni-sim's analysis of a self-test run's log (columns as arrays) with the scenario (JSON)
+/// that ran.
+#[pyfunction]
+pub fn _analyse_wiring_log(json: &str, columns: &Bound<'_, PyDict>) -> PyResult<WiringOut> {
+    Ok(guard(|| {
+        let s = parse_json(json, None)?;
+        let log = log_of(columns)?;
+        let n = omni_sim::model::wheel_count(&s.robot.layout);
+        for_wheels!(n, N => (|| -> Result<WiringOut> {
+            Ok(wiring_out(&omni_sim::wiring::analyse_log::<N>(&s, &log)?))
+        })())
+    })?)
+}
+
+/// omni-sim's analysis of the firmware's samples (see `samples_of`) of a self-test of the
+/// scenario's (JSON) robot: the path `_analyse_wiring_log` ends in.
+#[pyfunction]
+#[pyo3(signature = (json, t, wheel_speeds, gyro = None, fixes = None))]
+pub fn _analyse_wiring(
+    json: &str,
+    t: &Bound<'_, PyAny>,
+    wheel_speeds: &Bound<'_, PyAny>,
+    gyro: Option<&Bound<'_, PyAny>>,
+    fixes: Option<&Bound<'_, PyAny>>,
+) -> PyResult<WiringOut> {
+    Ok(guard(|| {
+        let s = parse_json(json, None)?;
+        let n = omni_sim::model::wheel_count(&s.robot.layout);
+        for_wheels!(n, N => (|| -> Result<WiringOut> {
+            let samples = samples_of::<N>(t, wheel_speeds, gyro, None, fixes)?;
+            Ok(wiring_out(&omni_sim::wiring::analyse_samples::<N>(&s, &samples)?))
         })())
     })?)
 }

@@ -43,6 +43,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<estimation::PyPoseEstimator>()?;
     m.add_function(wrap_pyfunction!(estimation::_scenario_layout_of, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(estimation::_calibrate_log, m)?)?;
+    m.add_function(wrap_pyfunction!(estimation::_analyse_wiring, m)?)?;
+    m.add_function(wrap_pyfunction!(estimation::_analyse_wiring_log, m)?)?;
     m.add_function(wrap_pyfunction!(layout::_restore_layout, m)?)?;
     m.add_function(wrap_pyfunction!(robot::_restore_robot, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_restore_controller, m)?)?;

@@ -109,6 +109,15 @@ pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
         "the wiring self-test's verdict, e.g. 'SwappedWheels(0, 1) (runner-up ..., misfit ...)' (None: not run)",
     ),
     ("wiring_margin", "1", "the self-test's runner-up misfit over the verdict's (above 3 is clear; None: not run)"),
+    (
+        "wiring_fault",
+        "-",
+        "the self-test's verdict as data: 'Consistent', 'InvertedMotor', ..., 'SwappedEncoders' (None: not run)",
+    ),
+    ("wiring_wheels", "wheel", "the wheels the verdict names, 0-based ([] for 'Consistent'; None: not run)"),
+    ("wiring_runner_up", "-", "the runner-up's fault (None: not run)"),
+    ("wiring_runner_up_wheels", "wheel", "the wheels the runner-up names (None: not run)"),
+    ("wiring_misfit", "1", "the verdict's unexplained share of the measurements, 0 a perfect fit (None: not run)"),
     ("sim_seconds_per_wall_second", "1", "simulated seconds per wall-clock second of this run (the machine's speed)"),
 ];
 

@@ -15,7 +15,15 @@ array([ 0.866, -0.866, -0.866,  0.866])
 """
 
 from ._core import Controller, Layout, Odometry, PoseEstimator, Robot, StepResult, integrate_odometry
-from ._estimation import CalibrationFit, EstimatedPath, WiringReport, calibrate, estimate, wiring_self_test
+from ._estimation import (
+    CalibrationFit,
+    EstimatedPath,
+    WiringReport,
+    analyse_wiring,
+    calibrate,
+    estimate,
+    wiring_self_test,
+)
 from ._core import __version__ as __version__
 from ._faults import Faults
 from ._sim import (
@@ -66,6 +74,7 @@ __all__ = [
     "SimResult",
     "StepResult",
     "WiringReport",
+    "analyse_wiring",
     "apply_overrides",
     "calibrate",
     "default_scenario",

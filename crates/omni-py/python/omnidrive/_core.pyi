@@ -14,7 +14,10 @@ __all__ = [
     "Robot",
     "StepResult",
     "__version__",
+    "_analyse_wiring",
+    "_analyse_wiring_log",
     "_calibrate",
+    "_calibrate_log",
     "_internal_error_for_tests",
     "_restore_controller",
     "_restore_layout",
@@ -281,9 +284,27 @@ def _restore_step_result(values: dict[str, Any]) -> StepResult: ...
 def _restore_odometry(pose: tuple[float, float, float] | list[float], gyro_weight: float, events: bytes) -> Odometry: ...
 def _internal_error_for_tests() -> None: ...
 def _scenario_layout_of(json: str) -> Layout: ...
-def _calibrate(
+def _calibrate_log(
     json: str, columns: dict[str, _FloatArray], window: float
 ) -> tuple[Layout, list[float], list[float], list[float], list[float], int, int]: ...
+def _calibrate(
+    layout: Layout,
+    t: npt.ArrayLike,
+    wheel_speeds: npt.ArrayLike,
+    fixes: npt.ArrayLike,
+    slipping: npt.ArrayLike | None = None,
+    window: float = 1.0,
+) -> tuple[Layout, list[float], list[float], list[float], list[float], int, int]: ...
+def _analyse_wiring_log(
+    json: str, columns: dict[str, _FloatArray]
+) -> tuple[str, list[int], str, list[int], float, float, str]: ...
+def _analyse_wiring(
+    json: str,
+    t: npt.ArrayLike,
+    wheel_speeds: npt.ArrayLike,
+    gyro: npt.ArrayLike | None = None,
+    fixes: npt.ArrayLike | None = None,
+) -> tuple[str, list[int], str, list[int], float, float, str]: ...
 def load_scenario(path: str) -> str: ...
 def parse_scenario_toml(text: str) -> str: ...
 def normalize_scenario(json: str) -> str: ...

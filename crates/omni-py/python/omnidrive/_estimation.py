@@ -1,21 +1,30 @@
 """Estimation on simulated runs: the pose estimator over a run's log, the wheel-geometry
-calibration of a run, and the wiring self-test in the simulator."""
+calibration of a run or of a robot's logged arrays, and the wiring self-test in the
+simulator with its analysis from a log."""
 
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from ._core import Layout, PoseEstimator
 from ._sim import FloatArray, ScenarioLike, SimResult, _resolve, apply_overrides, default_scenario, simulate
-from .errors import ScenarioError
+from .errors import ScenarioError, ShapeError
 
-__all__ = ["CalibrationFit", "EstimatedPath", "WiringReport", "calibrate", "estimate", "wiring_self_test"]
+__all__ = [
+    "CalibrationFit",
+    "EstimatedPath",
+    "WiringReport",
+    "analyse_wiring",
+    "calibrate",
+    "estimate",
+    "wiring_self_test",
+]
 
 
 def scenario_layout(scenario: ScenarioLike) -> Layout:
@@ -75,10 +84,11 @@ def estimate(
 
 @dataclass(frozen=True)
 class CalibrationFit:
-    """The wheel-geometry calibration of a run (omni-sim's ``calibrate``): the layout with the
+    """The wheel-geometry calibration of a log (omni-sim's ``calibrate``): the layout with the
     drive directions corrected, each wheel's radius scale (multiply the nominal radius by
-    it) and drive-angle offset (rad) with their standard deviations, and the reference
-    windows formed and used (the others saw slip or too little motion)."""
+    it) and drive-angle offset (rad) with their standard deviations (the fit's uncertainty,
+    from its residuals), and the reference windows formed and used (the others saw slip or
+    too little motion)."""
 
     layout: Layout
     radius_scales: FloatArray
@@ -89,36 +99,96 @@ class CalibrationFit:
     used: int
 
 
-def calibrate(result: SimResult, window: float = 1.0) -> CalibrationFit:
-    """Fits each wheel's radius scale and drive-angle offset to a run's log, the pose
-    sensor's frames over windows of ``window`` s as the reference; the nominal geometry is
-    the scenario's. Needs the pose sensor (``sensors.pose``) and a log of every tick; raises
-    :class:`ScenarioError` (a ``ValueError``) without frames or when no window could be used."""
-    if not isinstance(result, SimResult):
-        raise ScenarioError(f"result: expected an omnidrive.SimResult, got {type(result).__name__}")
-    layout, scales, offsets, rstd, astd, windows, used = _core._calibrate(
-        json.dumps(result.scenario), result.log, float(window)
-    )
+def _real(value: Any, name: str) -> float:
+    """A real number argument, or a :class:`ShapeError` naming it."""
+    if isinstance(value, (bool, str, bytes)):
+        raise ShapeError(f"{name}: expected a real number, got {type(value).__name__} {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name}: expected a real number, got {type(value).__name__} {value!r}") from None
+
+
+def _no_arrays(what: str, **arrays: Any) -> None:
+    given = [name for name, a in arrays.items() if a is not None]
+    if given:
+        raise ShapeError(
+            f"{', '.join(given)}: {what} takes them from the SimResult's log"
+            " (pass a Layout or a scenario to give arrays)"
+        )
+
+
+def _missing(source: str, **arrays: Any) -> NoReturn:
+    missing = [name for name, a in arrays.items() if a is None]
+    raise ShapeError(f"{', '.join(missing)}: required with {source} (the arrays of the robot's log)")
+
+
+def calibrate(
+    source: SimResult | Layout,
+    window: float = 1.0,
+    *,
+    t: npt.ArrayLike | None = None,
+    wheel_speeds: npt.ArrayLike | None = None,
+    fixes: npt.ArrayLike | None = None,
+    slipping: npt.ArrayLike | None = None,
+) -> CalibrationFit:
+    """Fits each wheel's radius scale and drive-angle offset, the pose sensor's frames over
+    windows of ``window`` s as the reference (omni-sim's offline calibration: omni-core's
+    ``ReferenceWindow`` and ``WheelCalibration`` fed the samples in time order).
+
+    ``source`` is a :class:`SimResult` (the nominal geometry is its scenario's; its log must
+    hold every tick, ``sim.log_every = 1``, and the run needs the pose sensor), or the nominal
+    :class:`Layout` of a robot whose log is given as arrays:
+
+    - ``t`` (k,) s, finite and strictly increasing: row k's time, the end of its tick;
+    - ``wheel_speeds`` (k, n) m/s, the measured rim speeds, n the layout's wheels: row k's
+      were read when its tick started, so they are the mean over the tick before, which
+      ended at ``t[k] - (t[k] - t[k-1])`` (the first tick as long as the second). This is how
+      omni-sim logs ``measured_k``; a log stamping each sample when the encoders were read
+      should add one tick to ``t``. NaN marks a dropped sample (it restarts the window);
+    - ``fixes`` (m, 5) rows (t_arrival, x, y, heading, age), m and rad, as
+      :meth:`PoseEstimator.run` takes them: each is delivered on the first row ``j`` with
+      ``t[j] >= t_arrival`` and was captured ``age`` s before that row's wheel sample;
+    - ``slipping`` (k,) bools, the slip monitor's flags (None: never): a window that saw a
+      flag is not used.
+
+    A SimResult's log gives exactly these arrays (``t``, ``measured_k``, its pose-sensor frames
+    with ``t`` as their arrival, ``slip_flag``) and takes the same path.
+
+    Raises :class:`ShapeError` for a wrong shape (``wheel_speeds`` not (k, n)), NaN in ``t``
+    or the fixes, a non-increasing ``t``, a missing array; :class:`ScenarioError` without
+    frames, when no window could be used, for a bad ``window`` or a run not logged every
+    tick (all ``ValueError``)."""
+    w = _real(window, "window")
+    if isinstance(source, SimResult):
+        _no_arrays("calibrate", t=t, wheel_speeds=wheel_speeds, fixes=fixes, slipping=slipping)
+        out = _core._calibrate_log(json.dumps(source.scenario), source.log, w)
+    elif isinstance(source, Layout):
+        if t is None or wheel_speeds is None or fixes is None:
+            _missing("a Layout", t=t, wheel_speeds=wheel_speeds, fixes=fixes)
+        out = _core._calibrate(source, t, wheel_speeds, fixes, slipping, w)
+    else:
+        raise ScenarioError(f"source: expected an omnidrive.SimResult or Layout, got {type(source).__name__}")
+    layout, scales, offsets, rstd, astd, windows, used = out
     return CalibrationFit(
         layout, np.asarray(scales), np.asarray(offsets), np.asarray(rstd), np.asarray(astd), windows, used
     )
-
-
-_VERDICT = re.compile(r"^(\w+)(?:\(([\d, ]*)\))? \(runner-up (\w+(?:\([\d, ]*\))?), misfit ([^)]+)\)$")
 
 
 @dataclass(frozen=True)
 class WiringReport:
     """The wiring self-test's verdict: ``fault`` one of "Consistent", "InvertedMotor",
     "InvertedEncoder", "InvertedMotorAndEncoder", "SwappedWheels", "SwappedMotors",
-    "SwappedEncoders";
-    ``wheels`` the wheel (or the two) it names (0-based); the runner-up verdict, the
-    verdict's misfit (0 is a perfect fit) and the margin (runner-up's misfit over the
-    verdict's: above 3 is clear)."""
+    "SwappedEncoders"; ``wheels`` the wheel (or the two) it names (0-based); the runner-up
+    fault and its wheels; the verdict's misfit (its unexplained share of the measurements, 0
+    is a perfect fit) and the margin (the runner-up's misfit over the verdict's: above 3 is
+    clear, near 1 the two cannot be told apart); ``verdict`` the same as one line of text
+    (the summary's ``wiring``)."""
 
     fault: str
     wheels: tuple[int, ...]
     runner_up: str
+    runner_up_wheels: tuple[int, ...]
     misfit: float
     margin: float
     verdict: str
@@ -129,27 +199,79 @@ class WiringReport:
         return self.fault == "Consistent"
 
 
+def _wiring_report(
+    fault: str, wheels: Any, runner_up: str, runner_up_wheels: Any, misfit: float, margin: float, verdict: str
+) -> WiringReport:
+    return WiringReport(
+        fault=str(fault),
+        wheels=tuple(int(w) for w in wheels),
+        runner_up=str(runner_up),
+        runner_up_wheels=tuple(int(w) for w in runner_up_wheels),
+        misfit=float(misfit),
+        margin=float(margin),
+        verdict=str(verdict),
+    )
+
+
 def wiring_self_test(scenario: ScenarioLike = None, **overrides: Any) -> WiringReport:
     """Runs the firmware's wiring self-test (omni-core's ``WiringTest``) in the simulator on a
     scenario's robot, with dotted-key ``overrides`` (``**{"robot.wiring.swapped_wheels": [0,
-    1]}``: the faults to plant), and returns its report. The run lasts the self-test only
-    (0.6 s a wheel)."""
+    1]}``: the faults to plant), and returns its report (from the summary's ``wiring_*``
+    keys). The run lasts the self-test only (0.6 s a wheel)."""
     s = default_scenario(demo=False) if scenario is None else _resolve(scenario)
     n = scenario_layout(s).n
     s = apply_overrides(s, {"sim.duration": 0.6 * n + 0.05, **overrides, "command.self_test": True})
     summary = simulate(s).summary
-    text = summary.get("wiring")
-    if not isinstance(text, str):
+    if summary.get("wiring_fault") is None:
         raise ScenarioError("the wiring self-test did not finish (sim.duration too short?)")
-    m = _VERDICT.match(text)
-    if m is None:
-        raise ScenarioError(f"the wiring self-test's verdict is not understood: {text!r}")
-    wheels = tuple(int(w) for w in m.group(2).split(",")) if m.group(2) else ()
-    return WiringReport(
-        fault=m.group(1),
-        wheels=wheels,
-        runner_up=m.group(3),
-        misfit=float(m.group(4)),
-        margin=float(summary.get("wiring_margin", float("nan"))),
-        verdict=text,
+    return _wiring_report(
+        summary["wiring_fault"],
+        summary["wiring_wheels"],
+        summary["wiring_runner_up"],
+        summary["wiring_runner_up_wheels"],
+        summary["wiring_misfit"],
+        summary["wiring_margin"],
+        summary["wiring"],
     )
+
+
+def analyse_wiring(
+    source: SimResult | ScenarioLike,
+    *,
+    t: npt.ArrayLike | None = None,
+    wheel_speeds: npt.ArrayLike | None = None,
+    gyro: npt.ArrayLike | None = None,
+    fixes: npt.ArrayLike | None = None,
+) -> WiringReport:
+    """The wiring self-test's verdict from a log: the measurements the firmware saw replayed
+    through a fresh omni-core ``WiringTest`` (omni-sim's ``wiring::analyse_samples``), built
+    as the firmware builds it, so a simulated self-test's analysis equals the verdict its
+    firmware gave.
+
+    ``source`` is a :class:`SimResult` of a run that started with the self-test
+    (``command.self_test``, logged every tick), or the scenario (path, dict; None: the
+    default robot) describing the robot whose self-test log is given as arrays. The analysis
+    needs the robot's model as the firmware has it (layout, mass and inertia, the motors'
+    voltage model and the traction limits that set the pushes, the controller's rate that
+    times them), which a scenario holds; the arrays:
+
+    - ``t`` (k,) s, strictly increasing, and ``wheel_speeds`` (k, n) m/s, one row per
+      firmware tick from the start of the test, with the timing of :func:`calibrate` (the
+      test counts time in ticks of ``1 / controller.rate_hz`` s, as the firmware does; ``t``
+      only places the frames);
+    - ``gyro`` (k,) rad/s or None (no gyro);
+    - ``fixes`` (m, 5) rows (t_arrival, x, y, heading, age) or None (no pose sensor: swaps
+      are then not reliably named); the newest frame of a row is the firmware's pose.
+
+    Raises :class:`ScenarioError` for a run without the self-test, one not logged every tick,
+    or a log that ends before the test is done; :class:`ShapeError` for wrong shapes or
+    values of the arrays (all ``ValueError``)."""
+    if isinstance(source, SimResult):
+        _no_arrays("analyse_wiring", t=t, wheel_speeds=wheel_speeds, gyro=gyro, fixes=fixes)
+        out = _core._analyse_wiring_log(json.dumps(source.scenario), source.log)
+    else:
+        if t is None or wheel_speeds is None:
+            _missing("a scenario", t=t, wheel_speeds=wheel_speeds)
+        s = default_scenario(demo=False) if source is None else _resolve(source)
+        out = _core._analyse_wiring(json.dumps(s), t, wheel_speeds, gyro, fixes)
+    return _wiring_report(*out)
