@@ -559,7 +559,7 @@ fn fit_out<const N: usize>(fit: &omni_sim::calibrate::CalibrationFit<N>) -> Resu
 }
 
 /// The firmware's samples from arrays: `t` (k,) s; `wheel_speeds` (k, n) m/s (NaN: a dropped
-/// sample); `gyro` (k,) rad/s or None; `slipping` (k,) bools or None; `fixes` (m, 5) rows
+/// sample); `gyro` (k,) rad/s (NaN: not measured) or None; `slipping` (k,) bools or None; `fixes` (m, 5) rows
 /// (arrival, x, y, heading, age) or None. Shapes are checked here (ShapeError); values by
 /// omni-sim's `Samples::new`, whose complaints about these arguments are ShapeErrors too.
 fn samples_of<const N: usize>(
@@ -585,7 +585,7 @@ fn samples_of<const N: usize>(
     let gyro = match gyro.filter(|g| !g.is_none()) {
         None => Vec::new(),
         Some(g) => {
-            let (g, single) = scalars(g, "gyro")?;
+            let (g, single) = scalars_or_missing(g, "gyro")?;
             if single || g.len() != k {
                 return Err(Error::Shape(format!("gyro: expected shape ({k},), got {} values", g.len())));
             }

@@ -259,7 +259,8 @@ def analyse_wiring(
       firmware tick from the start of the test, with the timing of :func:`calibrate` (the
       test counts time in ticks of ``1 / controller.rate_hz`` s, as the firmware does; ``t``
       only places the frames);
-    - ``gyro`` (k,) rad/s or None (no gyro);
+    - ``gyro`` (k,) rad/s or None (no gyro; NaN: not measured, and a push with one leaves
+      the gyro out of its fit);
     - ``fixes`` (m, 5) rows (t_arrival, x, y, heading, age) or None (no pose sensor: swaps
       are then not reliably named); the newest frame of a row is the firmware's pose.
 
