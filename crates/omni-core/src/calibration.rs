@@ -203,9 +203,14 @@ impl<T: Real, const N: usize> WheelCalibration<T, N> {
                 continue;
             }
             let gain = ph / denominator;
+            // Joseph's form, `(I - g h^T) P (I - g h^T)^T + g (lambda r^2) g^T`, over lambda:
+            // positive semi-definite by construction. The short form `P - g (P h)^T` cancels
+            // in f32 once `r^2` is below a few epsilon times `h^T P h`; the covariance then
+            // loses its positive diagonal and every later sample is refused.
+            let keep = Matrix2::identity() - gain * h.transpose();
+            let next_p = (keep * *p * keep.transpose() + gain * gain.transpose() * (lambda * r2)) / lambda;
             // Bounded: a calibration never runs away.
             let next_theta = bounded(*theta + gain * (y - h.dot(theta)));
-            let next_p = (*p - gain * ph.transpose()) / lambda;
             let e = y - h.dot(&next_theta);
             let next_sq = lambda * *sq + e * e;
             // A sample so large that the arithmetic overflows changes nothing.
@@ -357,7 +362,11 @@ impl<T: Real, const N: usize, const H: usize> ReferenceWindow<T, N, H> {
             self.reset();
             return;
         }
-        let follows = newest.is_some_and(|n| (t - dt - n).abs() <= dt * nalgebra::convert(1e-3));
+        // Follows the newest sample within a thousandth of a tick, or within the time
+        // stamps' own rounding (an f32 second count is 1.9 us coarse at 16 s, more than a
+        // thousandth of a 1 kHz tick).
+        let rounding = T::default_epsilon() * nalgebra::convert(4.0);
+        let follows = newest.is_some_and(|n| (t - dt - n).abs() <= dt * nalgebra::convert(1e-3) + rounding * t.abs());
         if !follows {
             // The first sample, or one after a gap: a new history (the gap's motion is unknown).
             if newest.is_some() {
@@ -428,6 +437,22 @@ impl<T: Real, const N: usize, const H: usize> ReferenceWindow<T, N, H> {
         };
         self.start = Some((captured, pose, distance, slips));
         self.path = (T::zero(), T::zero(), T::zero());
+        self.rebase();
         Some(sample)
+    }
+
+    /// Moves the origin of the rim distances to the present, once per window: a running sum
+    /// that grew without bound would round each tick's increment to its own spacing (in f32,
+    /// 1.3 % of a 0.3 m/s wheel's after 100 m of rim travel). Differences, which are all that
+    /// is used, keep their value up to one rounding per window.
+    fn rebase(&mut self) {
+        let origin = self.total;
+        for entry in &mut self.ring {
+            entry.1 -= origin;
+        }
+        if let Some(start) = &mut self.start {
+            start.2 -= origin;
+        }
+        self.total = SVector::zeros();
     }
 }
