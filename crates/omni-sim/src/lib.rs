@@ -31,6 +31,7 @@ pub mod samples;
 pub mod scenario;
 pub mod sensors;
 pub mod summary;
+pub mod tables;
 pub mod wiring;
 
 pub use error::SimError;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use omni_sim::Scenario;
 
@@ -35,7 +35,10 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
-    match Cli::parse().command {
+    // `omni-sim run --help` ends with the tables of log columns, summary keys and fault bits.
+    let command = Cli::command().mut_subcommand("run", |c| c.after_long_help(omni_sim::tables::help_text()));
+    let cli = Cli::from_arg_matches(&command.get_matches()).unwrap_or_else(|e| e.exit());
+    match cli.command {
         Cmd::Demo => match toml::to_string(&Scenario::demo()) {
             Ok(text) => {
                 print!("{text}");

@@ -26,3 +26,5 @@ class Faults(enum.IntFlag):
     VOLTAGE_SATURATED = 32
     #: The forces were scaled down to the traction (or current) limits.
     TRACTION_LIMITED = 64
+    #: The motor monitor found a failed motor this tick and dropped it from the allocation.
+    MOTOR_FAILED = 128
