@@ -17,7 +17,8 @@
 //!   model-wide error leaves. When the two are too alike to be told apart (a motor that does
 //!   nearly all the pushing looks like a model-wide error), motor `k` is fitted alone, and
 //!   only if the model-wide error that would explain the residual on its own exceeds
-//!   [`MotorMonitorConfig::max_model_error`] (otherwise the monitor waits),
+//!   [`MotorMonitorConfig::max_model_error`] and motor `k` alone explains it clearly better
+//!   (otherwise the monitor waits: a blocked robot looks like a motor that pushes alone),
 //! * the fitted share of motor `k`'s force that is missing lies in `[min_deficit, max_deficit]`,
 //! * the acceleration that force should make is large enough to see (its rms over the
 //!   window above [`MotorMonitorConfig::min_signal`]), and no wheel slips (the window then
@@ -29,7 +30,7 @@
 //! Limits, measured in omni-sim (docs/RELIABILITY.md): with the firmware's parameters right
 //! it finds a motor lost under load in 50 to 100 ms and raises no false alarm in any shipped
 //! scenario; a motor lost while the robot stands or cruises is found when it next pushes
-//! (on the square of `scenarios/motor_failure.toml`, at most 318 ms after the loss);
+//! (on the square of `scenarios/motor_failure.toml`, at most 550 ms after the loss);
 //! parameter errors of 8 to 15 % (mass, motor constant, resistance) can make it drop a
 //! healthy motor in hard manoeuvres.
 //!
@@ -258,6 +259,9 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
             *filtered += (*observed - *filtered) * k_filter;
         }
         let change = self.residual - self.drift;
+        // Motor k alone must leave at most this share of what the model-wide error alone
+        // leaves, to be preferred to it when the two are alike.
+        let clearly: T = nalgebra::convert(0.8);
         let mut failed = None;
         let mut suspect: Option<(usize, T, T)> = None;
         if quiet {
@@ -290,10 +294,18 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
                 let (deficit, gain) = if det > c.distinct * saa * shh {
                     // Told apart: fit both at once.
                     ((saa * shr - sah * sar) / det, (shh * sar - sah * shr) / det)
-                } else if saa > T::zero() && (sar / saa).abs() > c.max_model_error {
+                } else if saa > T::zero()
+                    && (sar / saa).abs() > c.max_model_error
+                    && srr - shr * shr / shh < clearly * (srr - sar * sar / saa)
+                {
                     // h_k is nearly parallel to the model-wide hypothesis (motor k does most of
-                    // the pushing), but the model-wide error that would explain the residual on
-                    // its own is too large to be the model's: it is this motor's.
+                    // the pushing). It is this motor's when the model-wide error that would
+                    // explain the residual on its own is too large to be the model's, and motor
+                    // k alone leaves at most 80 % of what that error leaves unexplained: the
+                    // other motors' small share moved the robot as it should. A blocked robot
+                    // (against a wall) or one far heavier than its model leaves the opposite,
+                    // the model-wide pattern exactly; when the other motors push nothing at
+                    // all the two cannot be told apart and the monitor waits.
                     (shr / shh, T::zero())
                 } else {
                     continue;

@@ -31,28 +31,41 @@ fn without(forces: SVector<f64, 4>, k: usize) -> SVector<f64, 4> {
     f
 }
 
-/// Motor 0 alone pushes and gives nothing: its hypothesis is the model-wide one exactly
-/// (`-c_0 f_0 = -C f`), so the two cannot be told apart by the joint fit; but a model wrong
-/// by 100 % is beyond `max_model_error`, so it is motor 0. (Before this rule the monitor
-/// waited for ever: a motor lost while it alone corrected the robot's path went unnoticed.)
+/// A robot whose motion falls short of the model as a whole is not a failed motor: every
+/// force pattern (one motor pushing alone, one with a little help, two, all four, the
+/// least-energy forces of an acceleration), short by 20 % (a model error within
+/// `max_model_error`), by 31 to 70 % (a payload, a sagging battery: beyond it), and blocked
+/// (against a wall: 100 %). A blocked robot whose motor 0 pushes alone looks exactly like a
+/// dead motor 0; the monitor must wait rather than drop a healthy motor. (An independent
+/// review found the first version of the "pushing alone" rule declaring motor 0 failed in
+/// 27 ms in all these cases beyond 60 %.)
 #[test]
-fn a_dead_motor_that_does_all_the_pushing_is_found() {
-    let forces = SVector::<f64, 4>::new(3.0, 0.0, 0.0, 0.0);
-    let found = first_failure(forces, without(forces, 0), 200);
-    let (tick, k) = found.expect("motor 0 was not found");
-    assert_eq!(k, 0);
-    assert!(tick < 60, "found only after {tick} ticks");
+fn a_model_error_or_a_blocked_robot_is_not_a_failure() {
+    let patterns = [
+        SVector::<f64, 4>::new(3.0, 0.0, 0.0, 0.0),
+        SVector::<f64, 4>::new(3.0, 0.6, 0.0, 0.0),
+        SVector::<f64, 4>::new(3.0, -0.6, 0.0, 0.0),
+        SVector::<f64, 4>::new(3.0, 0.0, 0.0, 3.0),
+        SVector::<f64, 4>::new(2.0, -1.5, -2.0, 1.5),
+        SVector::<f64, 4>::new(-1.11, -0.374, 0.371, -0.367),
+    ];
+    for forces in patterns {
+        for shortfall in [0.2, 0.31, 0.5, 0.61, 0.7, 1.0] {
+            let found = first_failure(forces, forces * (1.0 - shortfall), 500);
+            assert_eq!(found, None, "forces {forces:?}, robot {shortfall} short of the model");
+        }
+    }
 }
 
-/// The same motor alone pushing, the robot accelerating at 80 % of the model (a model wrong
-/// by 20 % as a whole, within `max_model_error`): no motor is declared failed.
+/// Motor 0 does most of the pushing and dies while the others help a little (their share of
+/// the motion is there, its share is not): found and named.
 #[test]
-fn a_model_error_while_one_motor_pushes_is_not_a_failure() {
-    let forces = SVector::<f64, 4>::new(3.0, 0.0, 0.0, 0.0);
-    assert_eq!(first_failure(forces, forces * 0.8, 500), None);
-    // All four pushing, the robot 20 % slower than the model: not a failure either.
-    let spread = SVector::<f64, 4>::new(2.0, -1.5, -2.0, 1.5);
-    assert_eq!(first_failure(spread, spread * 0.8, 500), None);
+fn a_dead_motor_that_does_most_of_the_pushing_is_found() {
+    for forces in [SVector::<f64, 4>::new(3.0, 0.6, 0.0, 0.0), SVector::<f64, 4>::new(3.0, 0.0, -0.5, 0.4)] {
+        let (tick, k) = first_failure(forces, without(forces, 0), 200).expect("motor 0 was not found");
+        assert_eq!(k, 0, "{forces:?}");
+        assert!(tick < 60, "{forces:?}: found only after {tick} ticks");
+    }
 }
 
 /// All four pushing, each motor in turn dead: the joint fit tells it from a model error and
