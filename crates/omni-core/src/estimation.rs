@@ -183,6 +183,11 @@ pub struct PoseEstimator<T: Real, const N: usize, const H: usize = 48> {
     d: SMatrix<T, N, 3>,
     /// The diagonal of the projector `P = I - D D+`.
     p_diag: SVector<T, N>,
+    /// The wheels' least-squares turn rate per wheel speed, the third row of `D+`, and that
+    /// turn rate's variance per (m/s)^2 of wheel noise, `(D^T D)^-1` at (2, 2): the layout's
+    /// own numbers, computed once (the tick used to invert `D^T D` twice).
+    omega_row: SVector<T, N>,
+    omega_gain: T,
     x: State<T>,
     p: Cov<T>,
     heading: Heading<T>,
@@ -231,6 +236,10 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             config,
             d: *layout.velocity_coupling(),
             p_diag: layout.projector().diagonal(),
+            omega_row: layout.velocity_coupling_pinv().row(2).transpose(),
+            omega_gain: (layout.velocity_coupling().transpose() * layout.velocity_coupling())
+                .try_inverse()
+                .map_or(T::zero(), |inv| inv[(2, 2)]),
             x,
             p: Cov::from_diagonal(&diag),
             heading: Heading::from_angle(pose.heading),
@@ -438,19 +447,16 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         }
     }
 
-    /// The wheels' least-squares turn rate, `(D+ m)_omega`, without storing `D+`: from the
-    /// normal equations solved for this one component (a 3x3 with the layout's `D`).
+    /// The wheels' least-squares turn rate, `(D+ m)_omega`.
     fn wheel_turn_rate(&self, m: &SVector<T, N>) -> T {
-        let g = self.d.transpose() * self.d;
-        let rhs = self.d.transpose() * m;
-        g.try_inverse().map_or(T::zero(), |inv| (inv * rhs)[2])
+        self.omega_row.dot(m)
     }
 
+    /// The variance of that turn rate for the sample's wheel noise.
     fn omega_variance_of_wheels(&self, m: &SVector<T, N>) -> T {
         let c = &self.config;
-        let g = self.d.transpose() * self.d;
         let base = c.wheel_speed + c.wheel_speed_relative * m.amax();
-        g.try_inverse().map_or(T::zero(), |inv| inv[(2, 2)] * base * base)
+        self.omega_gain * base * base
     }
 
     /// The motion model: constant body twist over `dt` (the SE(2) exponential), white
