@@ -365,8 +365,10 @@ impl<T: Real, const N: usize, const H: usize> ReferenceWindow<T, N, H> {
         // Follows the newest sample within a thousandth of a tick, or within the time
         // stamps' own rounding (an f32 second count is 1.9 us coarse at 16 s, more than a
         // thousandth of a 1 kHz tick).
-        let rounding = T::default_epsilon() * nalgebra::convert(4.0);
-        let follows = newest.is_some_and(|n| (t - dt - n).abs() <= dt * nalgebra::convert(1e-3) + rounding * t.abs());
+        // (Capped at a quarter tick: past that a lost tick would pass as continuous; an f32
+        // clock in seconds gets there after 35 minutes, so firmware counts ticks.)
+        let rounding = (T::default_epsilon() * nalgebra::convert(4.0) * t.abs()).min(dt * nalgebra::convert(0.25));
+        let follows = newest.is_some_and(|n| (t - dt - n).abs() <= dt * nalgebra::convert(1e-3) + rounding);
         if !follows {
             // The first sample, or one after a gap: a new history (the gap's motion is unknown).
             if newest.is_some() {
@@ -378,6 +380,11 @@ impl<T: Real, const N: usize, const H: usize> ReferenceWindow<T, N, H> {
         self.total += wheel_speeds * dt;
         self.slips = self.slips.saturating_add(u32::from(slipping));
         self.push((t, self.total, self.slips));
+        // Also while no window closes (no frames, or none usable), so that the running sum
+        // never grows past a metre.
+        if self.total.amax() > T::one() {
+            self.rebase();
+        }
     }
 
     /// The rim distances and slip count at time `t`, if within the history.
@@ -441,7 +448,8 @@ impl<T: Real, const N: usize, const H: usize> ReferenceWindow<T, N, H> {
         Some(sample)
     }
 
-    /// Moves the origin of the rim distances to the present, once per window: a running sum
+    /// Moves the origin of the rim distances to the present (once per window, and whenever
+    /// they pass a metre): a running sum
     /// that grew without bound would round each tick's increment to its own spacing (in f32,
     /// 1.3 % of a 0.3 m/s wheel's after 100 m of rim travel). Differences, which are all that
     /// is used, keep their value up to one rounding per window.

@@ -610,22 +610,30 @@ fn f32_window_keeps_closing_after_16_s() {
 /// Found by this file and fixed: the window's running rim distances grew without bound, so
 /// in f32 each tick's increment was rounded to the sum's spacing and a window's mean speed
 /// erred by up to `ulp(distance) / (2 |s| dt)` relative (1.3 % for a wheel at 0.3 m/s after
-/// 100 m of rim travel). Rebased once per window, a wheel at 0.3 m/s and one at 3 m/s give
-/// their mean speeds within 1e-5 relative after 400 s (120 m and 1.2 km of rim travel).
+/// 100 m of rim travel). Rebased once per window and whenever a distance passes a metre, a
+/// wheel at 0.3 m/s and one at 3 m/s give their mean speeds within 1e-5 relative after
+/// 400 s (120 m and 1.2 km of rim travel), also when the camera was silent for the first
+/// 400 s (no window closed: the review found 1.7e-2 then with rebasing at windows only).
 #[test]
 fn f32_window_means_stay_exact_over_a_long_drive() {
+    for silent in [0u32, 400_000] {
+        window_means_after(silent);
+    }
+}
+
+fn window_means_after(silent: u32) {
     let mut w = ReferenceWindow::<f32, 2, 64>::new(0.5).unwrap();
     let s = SVector::<f32, 2>::new(0.3, 3.0);
     let (mut worst, mut windows) = (0f64, 0);
     // Time as a tick count, so that the stamps themselves are not the limit (a firmware
     // keeps its clock in integers).
-    for tick in 1..=400_000u32 {
+    for tick in 1..=silent + 400_000u32 {
         let t = (tick % 1000) as f32 * 1e-3 + 1.0;
         if tick % 1000 == 0 {
             w.reset();
         }
         w.add_wheel_sample(t, 1e-3, &s, false);
-        if tick % 17 == 0 && tick % 1000 > 40 {
+        if tick > silent && tick % 17 == 0 && tick % 1000 > 40 {
             let c = t - 0.02;
             if let Some(sample) = w.add_frame(c, Pose { x: c, y: 0.0, heading: 0.0 }) {
                 windows += 1;
@@ -635,7 +643,9 @@ fn f32_window_means_stay_exact_over_a_long_drive() {
             }
         }
     }
-    eprintln!("{windows} windows over 400 s, worst relative error of a mean speed {worst:.2e}");
+    eprintln!(
+        "camera silent for {silent} ticks, then {windows} windows over 400 s, worst relative error of a mean speed {worst:.2e}"
+    );
     assert!(windows > 300, "{windows}");
     assert!(worst < 1e-5, "{worst:.2e}");
 }

@@ -559,7 +559,8 @@ fn fit_out<const N: usize>(fit: &omni_sim::calibrate::CalibrationFit<N>) -> Resu
 }
 
 /// The firmware's samples from arrays: `t` (k,) s; `wheel_speeds` (k, n) m/s (NaN: a dropped
-/// sample); `gyro` (k,) rad/s (NaN: not measured) or None; `slipping` (k,) bools or None; `fixes` (m, 5) rows
+/// sample); `gyro` (k,) rad/s (NaN: not measured) or None; `slipping` (k,) bools, or numbers
+/// (above 0.5: slipping, as the log's `slip_flag`), or None; `fixes` (m, 5) rows
 /// (arrival, x, y, heading, age) or None. Shapes are checked here (ShapeError); values by
 /// omni-sim's `Samples::new`, whose complaints about these arguments are ShapeErrors too.
 fn samples_of<const N: usize>(
@@ -595,10 +596,16 @@ fn samples_of<const N: usize>(
     let slipping = match slipping.filter(|s| !s.is_none()) {
         None => Vec::new(),
         Some(s) => {
-            let s: Vec<bool> = s
-                .extract()
-                .or_else(|_| s.call_method0("tolist").and_then(|l| l.extract()))
-                .map_err(|_| Error::Shape("slipping: expected a sequence of bools, shape (k,)".into()))?;
+            // Bools, or numbers as the log's slip_flag column holds them (above 0.5: slipping).
+            let s: Vec<bool> = match s.extract().or_else(|_| s.call_method0("tolist").and_then(|l| l.extract())) {
+                Ok(b) => b,
+                Err(_) => scalars(s, "slipping")
+                    .map_err(|_| Error::Shape("slipping: expected bools or numbers, shape (k,)".into()))?
+                    .0
+                    .into_iter()
+                    .map(|x| x > 0.5)
+                    .collect(),
+            };
             if s.len() != k {
                 return Err(Error::Shape(format!("slipping: expected shape ({k},), got {} values", s.len())));
             }

@@ -75,6 +75,12 @@ def test_calibrate_from_arrays_gives_exactly_the_fit_of_the_simresult(mismatch_r
     for x, y in zip(_fields(from_result), _fields(from_arrays)):
         np.testing.assert_array_equal(x, y)
     assert from_result.layout == from_arrays.layout
+    # The log's slip_flag column as it is (floats 0/1) is read as the same flags.
+    from_floats = od.calibrate(
+        layout, t=a["t"], wheel_speeds=a["wheel_speeds"], fixes=a["fixes"], slipping=mismatch_run.log["slip_flag"]
+    )
+    for x, y in zip(_fields(from_result), _fields(from_floats)):
+        np.testing.assert_array_equal(x, y)
     # Not a vacuous equality: the fit found the scenario's planted radius errors.
     want = 1.0 + np.asarray(s["robot"]["mismatch"]["wheel_radius"])
     np.testing.assert_allclose(from_arrays.radius_scales, want, atol=0.005)

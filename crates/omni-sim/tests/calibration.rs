@@ -137,10 +137,11 @@ fn calibrate_once<const N: usize>(spec: &LayoutSpec, drive: Drive, seed: u64) ->
 }
 
 /// Four seeds of one layout: the worst radius error, angle error (degrees), and odometry
-/// error after over before. Measured: the paper's robot 0.183 %, 0.088 deg, 0.102; three
-/// wheels 0.180 %, 0.056 deg, 0.057; mecanum 0.197 %, 0.196 deg, 0.094; six wheels 0.112 %,
-/// 0.201 deg, 0.082.
-fn calibrate_layout<const N: usize>(name: &str, spec: &LayoutSpec, drive: Drive) -> (f64, f64, f64) {
+/// error after over before, each asserted within the bounds (0.3 %, 0.3 degrees, a
+/// third) and within 5 % of what was measured (`measured`, the figures of docs/ESTIMATION.md):
+/// the paper's robot 0.183 %, 0.088 deg, 0.102; three wheels 0.185 %, 0.078 deg, 0.039;
+/// mecanum 0.197 %, 0.196 deg, 0.094; six wheels 0.109 %, 0.201 deg, 0.082.
+fn calibrate_layout<const N: usize>(name: &str, spec: &LayoutSpec, drive: Drive, measured: (f64, f64, f64)) {
     let mut worst = (0.0f64, 0.0f64);
     let mut worst_ratio = 0.0f64;
     for seed in 1..=4 {
@@ -161,27 +162,51 @@ fn calibrate_layout<const N: usize>(name: &str, spec: &LayoutSpec, drive: Drive)
     assert!(worst.0 <= 0.003, "{name}: radius scales off by up to {:.2} %", 100.0 * worst.0);
     assert!(worst.1 <= 0.3, "{name}: angles off by up to {:.2} degrees", worst.1);
     assert!(worst_ratio <= 1.0 / 3.0, "{name}: odometry error after calibration {worst_ratio} of before");
-    (worst.0, worst.1, worst_ratio)
+    let got = (100.0 * worst.0, worst.1, worst_ratio);
+    assert!(
+        got.0 <= 1.05 * measured.0 && got.1 <= 1.05 * measured.1 && got.2 <= 1.05 * measured.2,
+        "{name}: {got:?} against the documented {measured:?}"
+    );
 }
 
 #[test]
 fn wheel_geometry_is_calibrated_from_driving_on_the_paper_robot() {
-    calibrate_layout::<4>("symmetric", &LayoutSpec::Symmetric4 { phi_deg: 30.0, radius: 0.08 }, OMNI);
+    calibrate_layout::<4>(
+        "symmetric",
+        &LayoutSpec::Symmetric4 { phi_deg: 30.0, radius: 0.08 },
+        OMNI,
+        (0.183, 0.088, 0.102),
+    );
 }
 
 #[test]
 fn wheel_geometry_is_calibrated_from_driving_on_three_wheels() {
-    calibrate_layout::<3>("kiwi", &LayoutSpec::Regular { wheels: 3, radius: 0.09, offset_deg: 60.0 }, OMNI);
+    calibrate_layout::<3>(
+        "kiwi",
+        &LayoutSpec::Regular { wheels: 3, radius: 0.09, offset_deg: 60.0 },
+        OMNI,
+        (0.185, 0.078, 0.039),
+    );
 }
 
 #[test]
 fn wheel_geometry_is_calibrated_from_driving_on_mecanum_wheels() {
-    calibrate_layout::<4>("mecanum", &LayoutSpec::Mecanum { half_length: 0.12, half_width: 0.1 }, MECANUM);
+    calibrate_layout::<4>(
+        "mecanum",
+        &LayoutSpec::Mecanum { half_length: 0.12, half_width: 0.1 },
+        MECANUM,
+        (0.197, 0.196, 0.094),
+    );
 }
 
 #[test]
 fn wheel_geometry_is_calibrated_from_driving_on_six_wheels() {
-    calibrate_layout::<6>("six", &LayoutSpec::Regular { wheels: 6, radius: 0.12, offset_deg: 30.0 }, OMNI);
+    calibrate_layout::<6>(
+        "six",
+        &LayoutSpec::Regular { wheels: 6, radius: 0.12, offset_deg: 30.0 },
+        OMNI,
+        (0.109, 0.201, 0.082),
+    );
 }
 
 #[test]

@@ -68,8 +68,8 @@ fn every_single_wiring_fault_is_found_and_named() {
             cases += 1;
         }
     }
-    eprintln!("{cases} wiring faults, every one named; smallest margin {worst_margin:.1}");
-    assert!(worst_margin > 1.5, "{worst_margin}");
+    eprintln!("{cases} wiring faults, every one named; smallest margin {worst_margin:.3}");
+    assert!(worst_margin > 1.9, "{worst_margin}");
 }
 
 #[test]

@@ -149,7 +149,8 @@ def calibrate(
     - ``fixes`` (m, 5) rows (t_arrival, x, y, heading, age), m and rad, as
       :meth:`PoseEstimator.run` takes them: each is delivered on the first row ``j`` with
       ``t[j] >= t_arrival`` and was captured ``age`` s before that row's wheel sample;
-    - ``slipping`` (k,) bools, the slip monitor's flags (None: never): a window that saw a
+    - ``slipping`` (k,) bools, or numbers (above 0.5: slipping, as the log's ``slip_flag``
+      column holds them), the slip monitor's flags (None: never): a window that saw a
       flag is not used.
 
     A SimResult's log gives exactly these arrays (``t``, ``measured_k``, its pose-sensor frames
