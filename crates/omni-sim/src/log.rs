@@ -280,11 +280,27 @@ impl Log {
         let csv_err = |e: csv::Error| SimError::Io { path: path.into(), source: std::io::Error::other(e) };
         let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
         w.write_record(&self.names).map_err(csv_err)?;
-        let mut record = Vec::with_capacity(self.names.len());
+        // Each number in its shortest exact form (ryu; `1.0`, `1e-7`), written into one
+        // reused record: formatting with `to_string` allocated a string per number and took
+        // nine tenths of `omni-sim run`'s time.
+        let mut record = csv::ByteRecord::with_capacity(16 * self.names.len(), self.names.len());
+        let mut number = ryu::Buffer::new();
         for row in 0..self.len() {
             record.clear();
-            record.extend(self.columns.iter().map(|c| c.get(row).copied().unwrap_or(f64::NAN).to_string()));
-            w.write_record(&record).map_err(csv_err)?;
+            for c in &self.columns {
+                let x = c.get(row).copied().unwrap_or(f64::NAN);
+                let text = if x.is_finite() {
+                    number.format_finite(x)
+                } else if x.is_nan() {
+                    "NaN"
+                } else if x > 0.0 {
+                    "inf"
+                } else {
+                    "-inf"
+                };
+                record.push_field(text.as_bytes());
+            }
+            w.write_byte_record(&record).map_err(csv_err)?;
         }
         w.flush().map_err(io)
     }

@@ -61,3 +61,33 @@ fn run_help_prints_the_tables() {
         assert!(help.contains(name) && help.contains(meaning), "`omni-sim run --help` lacks {name}");
     }
 }
+
+/// `log.csv` holds every column under its name and every number exactly: read back, each
+/// value has the bits it was logged with (NaN as NaN).
+#[test]
+fn the_csv_log_reads_back_exactly() {
+    let mut s = Scenario::demo();
+    s.sim.duration = 0.2;
+    let r = run(&s, &mut |_| {}).unwrap();
+    let dir = std::env::temp_dir().join(format!("omni-sim-csv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("log.csv");
+    r.log.write_csv(&path).unwrap();
+    let mut reader = csv::Reader::from_path(&path).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_string).collect();
+    assert_eq!(header, r.log.names());
+    let mut rows = 0;
+    for (k, record) in reader.records().enumerate() {
+        let record = record.unwrap();
+        for (name, field) in header.iter().zip(record.iter()) {
+            let (got, want): (f64, f64) = (field.parse().unwrap(), r.log.column(name).unwrap()[k]);
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "{name}[{k}]: {field} vs {want}"
+            );
+        }
+        rows += 1;
+    }
+    assert_eq!(rows, r.log.len());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
