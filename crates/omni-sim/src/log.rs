@@ -282,7 +282,7 @@ impl Log {
         w.write_record(&self.names).map_err(csv_err)?;
         // Each number in its shortest exact form (ryu; `1.0`, `1e-7`), written into one
         // reused record: formatting with `to_string` allocated a string per number and took
-        // nine tenths of `omni-sim run`'s time.
+        // two thirds of `omni-sim run`'s instructions.
         let mut record = csv::ByteRecord::with_capacity(16 * self.names.len(), self.names.len());
         let mut number = ryu::Buffer::new();
         for row in 0..self.len() {
