@@ -150,7 +150,8 @@ pub struct PoseFix<T> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Tick<T: Real, const N: usize> {
     dt: T,
-    /// The wheel speeds and their slip residual; `None` for a dropped sample.
+    /// The wheel speeds (NaN for a wheel left out) and their slip residual; `None` when no
+    /// wheel was measured.
     wheels: Option<(SVector<T, N>, SVector<T, N>)>,
     gyro: Option<T>,
     /// The state and covariance after this tick's update.
@@ -274,10 +275,11 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     /// residual (`P m`, filtered, e.g. [`crate::Controller::slip_residual`]; zeros to trust
     /// every wheel alike) and a gyro rate (rad/s).
     ///
-    /// A measurement that is not finite is left out and the rest still used: a dropped wheel
-    /// sample (any speed or residual non-finite) leaves the prediction and the gyro, a
-    /// non-finite gyro rate leaves the wheels, and with neither the state is predicted
-    /// through the tick (time passes; the covariance grows). Returns `true` when every
+    /// A measurement that is not finite is left out and the rest still used: a wheel whose
+    /// speed is not finite is left out and the other wheels fused (a dropped sample, every
+    /// speed NaN, leaves the prediction and the gyro), a residual that is not finite weights
+    /// every wheel alike, a non-finite gyro rate leaves the wheels, and with nothing the state
+    /// is predicted through the tick (time passes; the covariance grows). Returns `true` when every
     /// measurement given was used, `false` when one was left out; `dt` not finite and
     /// positive changes nothing and returns `false`.
     pub fn update(&mut self, wheel_speeds: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>, dt: T) -> bool {
@@ -285,9 +287,15 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             return false;
         }
         let finite = |v: &SVector<T, N>| v.iter().all(|x| x.is_finite());
-        let wheels = (finite(wheel_speeds) && finite(residual)).then_some((*wheel_speeds, *residual));
+        // A wheel whose speed is not finite is left out and the others fused; a residual
+        // that is not finite weights every wheel alike.
+        let (all_wheels, residual_ok) = (finite(wheel_speeds), finite(residual));
+        let wheels = wheel_speeds
+            .iter()
+            .any(|x| x.is_finite())
+            .then(|| (*wheel_speeds, if residual_ok { *residual } else { SVector::zeros() }));
         let gyro_used = gyro.filter(|g| g.is_finite());
-        let complete = wheels.is_some() && gyro_used.is_some() == gyro.is_some();
+        let complete = all_wheels && residual_ok && gyro_used.is_some() == gyro.is_some();
         self.tick(dt, wheels.as_ref(), gyro_used);
         let state_ok = self.x.iter().all(|v| v.is_finite()) && self.p.iter().all(|v| v.is_finite());
         if !state_ok {
@@ -412,16 +420,17 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     fn fuse_wheels(&mut self, m: &SVector<T, N>, residual: &SVector<T, N>, gyro: Option<T>) {
         let c = self.config;
         // The robot slides as a whole when the gyro and the wheels' least-squares turn rate
-        // disagree beyond their noise.
+        // disagree beyond their noise (with every wheel: the least squares need them all).
         let wheel_omega = self.wheel_turn_rate(m);
+        let all_wheels = m.iter().all(|s| s.is_finite());
         self.sliding = match gyro {
-            Some(g) => {
+            Some(g) if all_wheels => {
                 let bias_var = self.p[(6, 6)];
                 let sigma2 = c.gyro * c.gyro + bias_var + self.omega_variance_of_wheels(m);
                 let gap = g - self.x[6] - wheel_omega;
                 gap * gap > c.slide_threshold * c.slide_threshold * sigma2
             }
-            None => false,
+            _ => false,
         };
         let derate = if self.sliding { c.slide_derate } else { T::one() };
         let d = self.d;
@@ -429,6 +438,9 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let tiny: T = nalgebra::convert(1e-9);
         let p_diag = self.p_diag;
         for (((row, s), r), pkk) in d.row_iter().zip(m.iter()).zip(residual.iter()).zip(p_diag.iter()) {
+            if !s.is_finite() {
+                continue;
+            }
             let base = c.wheel_speed + c.wheel_speed_relative * s.abs();
             // The slip of this wheel alone that explains the residual, times its share of it.
             let slip = if *pkk > tiny && energy > T::zero() {

@@ -220,6 +220,42 @@ fn a_dropped_wheel_sample_still_uses_the_gyro_and_the_time() {
     assert_eq!(before, *on_time.state().0);
 }
 
+/// One wheel's sample missing (its encoder read failed: NaN) for 0.1 s while the robot
+/// changes its motion: the other three wheels still give the whole twist, so the estimate
+/// follows the closed-form truth within 2 mm; leaving all wheels out (the gyro alone) would
+/// miss the change of 0.5 m/s by centimetres.
+#[test]
+fn a_missing_wheel_is_left_out_and_the_others_used() {
+    let l = layout();
+    let cfg = EstimatorConfig::<f64>::default();
+    let make = || PoseEstimator::<f64, 4>::new(&l, cfg, Pose::default(), 0.001, 0.001).unwrap();
+    let (mut three, mut none) = (make(), make());
+    let dt = 1e-3;
+    let mut truth = Pose::<f64>::default();
+    for k in 0..200 {
+        let twist = if k < 100 { Twist::new(0.6, 0.0, 1.5) } else { Twist::new(0.2, 0.5, 0.5) };
+        let (dx, dy, dth) = se2_displacement(&twist, dt);
+        let (s, c) = truth.heading.sin_cos();
+        truth = Pose { x: truth.x + c * dx - s * dy, y: truth.y + s * dx + c * dy, heading: truth.heading + dth };
+        let mut m = l.wheel_speeds(&twist);
+        let mut all_gone = m;
+        if k >= 100 {
+            m[2] = f64::NAN;
+            all_gone = SVector::repeat(f64::NAN);
+        }
+        assert_eq!(three.update(&m, &SVector::zeros(), Some(twist.omega), dt), k < 100, "tick {k}");
+        none.update(&all_gone, &SVector::zeros(), Some(twist.omega), dt);
+    }
+    let err = |e: &PoseEstimator<f64, 4>| {
+        let p = e.estimate().pose;
+        (p.x - truth.x).hypot(p.y - truth.y)
+    };
+    let (with_three, with_none) = (err(&three), err(&none));
+    eprintln!("after 0.1 s without wheel 2: {with_three:.5} m; without any wheel: {with_none:.5} m");
+    assert!(with_three < 2e-3, "{with_three}");
+    assert!(with_none > 10.0 * with_three.max(1e-3), "{with_none}");
+}
+
 /// One wheel slipping by 0.3 m/s on a six-wheel robot (where the residual points at the
 /// slipping wheel): weighted by its slip residual, the pose error stays at a fraction of what
 /// trusting every wheel alike gives.

@@ -7,8 +7,9 @@
 //! to that many ticks in the past corrects the present (0.51 s at 1 kHz); older fixes are
 //! not applied.
 //!
-//! A NaN wheel speed marks a dropped sample (a failed encoder read) and a NaN gyro rate a
-//! missing one: omni-core's estimator leaves them out and still uses the rest and the time.
+//! A NaN wheel speed marks a wheel not measured (a failed encoder read; every speed NaN: a
+//! dropped sample) and a NaN gyro rate a missing one: omni-core's estimator leaves them out
+//! and still uses the other wheels, the rest and the time.
 
 use std::sync::{Mutex, MutexGuard};
 
