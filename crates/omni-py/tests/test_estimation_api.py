@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import omnidrive as od
+from drives import calibration_drive
 
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIOS = ROOT / "scenarios"
@@ -219,24 +220,11 @@ def test_one_estimator_from_many_threads() -> None:
     np.testing.assert_allclose(shared.pose, ref.pose, atol=1e-9)
 
 
-def _calibration_drive() -> list[dict[str, float]]:
-    """The calibration drive of crates/omni-sim/tests/calibration.rs (80 s)."""
-    segs = []
-    for k in range(24):
-        rnd = k // 8
-        a = k * math.pi / 4 + rnd * 0.4
-        turn = 1.0 if k % 2 == rnd % 2 else -1.0
-        segs.append({"duration": 2.5, "vx": 0.8 * math.cos(a), "vy": 0.8 * math.sin(a), "omega": turn})
-        segs.append({"duration": 0.5, "vx": 0.0, "vy": 0.0, "omega": 0.0})
-    segs += [{"duration": 4.0, "vx": 0.0, "vy": 0.0, "omega": 3.0}, {"duration": 4.0, "vx": 0.0, "vy": 0.0, "omega": -3.0}]
-    return segs
-
-
 def test_calibrate_recovers_the_radius_mismatch_scenarios_errors() -> None:
     s = od.load_scenario(SCENARIOS / "radius_mismatch.toml")
     want = np.asarray(s["robot"]["mismatch"]["wheel_radius"])
     assert np.any(want != 0)
-    segs = _calibration_drive()
+    segs = calibration_drive()
     s = od.apply_overrides(
         s, {"command.waypoint": [], "command.segment": segs, "sim.duration": sum(g["duration"] for g in segs)}
     )

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import omnidrive as od
+from drives import calibration_drive
 
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIOS = ROOT / "scenarios"
@@ -36,23 +37,9 @@ def _firmware_arrays(r: od.SimResult) -> dict[str, Any]:
     }
 
 
-def _calibration_drive() -> list[dict[str, float]]:
-    """Eight directions at 0.8 m/s with slow turns, three rounds, then turning on the spot
-    (the drive of crates/omni-sim/tests/calibration.rs, 80 s)."""
-    segs = []
-    for k in range(24):
-        rnd = k // 8
-        a = k * math.pi / 4 + rnd * 0.4
-        turn = 1.0 if k % 2 == rnd % 2 else -1.0
-        segs.append({"duration": 2.5, "vx": 0.8 * math.cos(a), "vy": 0.8 * math.sin(a), "omega": turn})
-        segs.append({"duration": 0.5, "vx": 0.0, "vy": 0.0, "omega": 0.0})
-    segs += [{"duration": 4.0, "vx": 0.0, "vy": 0.0, "omega": 3.0}, {"duration": 4.0, "vx": 0.0, "vy": 0.0, "omega": -3.0}]
-    return segs
-
-
 @pytest.fixture(scope="module")
 def mismatch_run() -> od.SimResult:
-    segs = _calibration_drive()
+    segs = calibration_drive()
     s = od.apply_overrides(
         SCENARIOS / "radius_mismatch.toml",
         {"command.waypoint": [], "command.segment": segs, "sim.duration": sum(g["duration"] for g in segs)},
@@ -136,7 +123,7 @@ def test_calibrate_recovers_radius_scales_planted_in_a_numpy_log() -> None:
     planted = np.array([1.02, 0.99, 1.01, 0.985])
     # The body twist tick by tick: the calibration drive's segments, held exactly.
     twists = np.concatenate(
-        [np.tile([g["vx"], g["vy"], g["omega"]], (round(g["duration"] / DT), 1)) for g in _calibration_drive()]
+        [np.tile([g["vx"], g["vy"], g["omega"]], (round(g["duration"] / DT), 1)) for g in calibration_drive()]
     )
     fit = od.calibrate(layout, **_numpy_log(layout, twists, planted))
     err = np.abs(fit.radius_scales - planted)
