@@ -89,6 +89,45 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.summary.slip_events, r.summary.false_alarms
     );
 
+    // Section 8: the no-slip voltage step and wheel lift.
+    println!("\n## Section 8: the largest no-slip voltage step, and wheel lift");
+    let mut stiff = Scenario::default();
+    stiff.floor.slip_speed = 1e-4;
+    println!("held robot: {:.3} V", omni_sim::experiments::no_slip_step_held(&stiff, 0.01, 0.3)?);
+    for h in [0.04, 0.08, 0.12] {
+        stiff.robot.com_height = h;
+        let v = omni_sim::experiments::no_slip_step_driving(&stiff, 0.01, 0.5)?;
+        println!("driving, centre of mass {h} m high: {v:.3} V");
+    }
+    for h in [0.04, 0.06, 0.08, 0.10, 0.12] {
+        let mut s = Scenario::default();
+        s.robot.com_height = h;
+        let (a, wheel) = omni_sim::experiments::wheel_lift(&s, 0.0, 1.0, 3.0)?;
+        match wheel {
+            Some(k) => println!("centre of mass {h} m high: wheel {k} lifts at {a:.3} m/s^2"),
+            None => println!("centre of mass {h} m high: no wheel lifts, the grip runs out at {a:.3} m/s^2"),
+        }
+    }
+
+    // Section 10.
+    println!("\n## Section 10: the correction in the loop (split-friction start, mu 0.3 / 0.8, 2 m/s^2)");
+    use omni_sim::experiments::{SplitLoop, split_friction_start};
+    for control in [
+        SplitLoop::Raw,
+        SplitLoop::Corrected,
+        SplitLoop::Firmware(omni_core::ControlMode::PerWheel),
+        SplitLoop::Firmware(omni_core::ControlMode::Decoupled),
+    ] {
+        let r = split_friction_start(control, 0.3, 2.0)?;
+        println!(
+            "{control:?}: heading {:.2} deg, {:.1} mm off the line, slip {:.1} mJ, peak slip {:.2} cm/s",
+            r.heading_deg,
+            r.lateral * 1e3,
+            r.slip_energy * 1e3,
+            r.peak_slip * 1e2
+        );
+    }
+
     // Section 11.
     println!("\n## Section 11: driving on without motor 0 (the paper's motor 1)");
     let (all, without) = failed_motor_acceleration()?;

@@ -226,3 +226,216 @@ pub fn odometry_errors<const N: usize>(s: &Scenario) -> Result<([f64; N], f64), 
     let projected = err(odometry(dt, &speeds, |m| layout.twist(m)));
     Ok((subsets, projected))
 }
+
+/// The largest `x` in `[lo, hi]` for which `ok(x)` holds, to within `tol`, by bisection
+/// (`ok` must hold at `lo` and turn false once above the answer).
+fn largest_where(ok: impl Fn(f64) -> bool, lo: f64, hi: f64, tol: f64) -> f64 {
+    let (mut lo, mut hi) = (lo, hi);
+    while hi - lo > tol {
+        let mid = 0.5 * (lo + hi);
+        if ok(mid) { lo = mid } else { hi = mid }
+    }
+    lo
+}
+
+/// The plant of scenario `s` on an ideal supply (no battery resistance), so that a voltage
+/// step is the step the motors get.
+fn ideal_supply_plant<const N: usize>(s: &Scenario) -> Result<Plant<N>, SimError> {
+    let mut params = build::<N>(s)?.plant;
+    params.battery.resistance = 0.0;
+    Ok(Plant::new(params))
+}
+
+/// Each wheel's share of a force on the body along `direction` (rad, body frame) without
+/// torque: the velocity coupling's column of that direction, `D (cos, sin, 0)`, normalised
+/// to a largest entry of 1 (for a symmetric layout the least-norm pattern, e.g.
+/// `(1,-1,-1,1)` forward).
+fn push_pattern<const N: usize>(layout: &Layout<f64, N>, direction: f64) -> SVector<f64, N> {
+    let m = layout.wheel_speeds(&Twist::new(direction.cos(), direction.sin(), 0.0));
+    m / m.amax()
+}
+
+/// Section 8's search for the largest voltage step at which the wheels do not slip, done
+/// as the paper does it: the robot is held (its body kept at rest) and all motors get the
+/// same step `V` in the forward pattern (1,-1,-1,1) for `duration` s; the wheels count as
+/// slipping when a rim spins faster than `threshold` m/s at the end. Returns the largest
+/// such step that does not slip, to 1 mV, on the scenario's floor and motors (ideal
+/// supply). The held robot's loads stay `m g / N` and no back-EMF compensation is applied,
+/// so a step above the grip spins the wheels up until the back-EMF brings the force back to
+/// `mu N`.
+///
+/// # Errors
+///
+/// The [`SimError`] of building the scenario's four-wheel model.
+pub fn no_slip_step_held(s: &Scenario, threshold: f64, duration: f64) -> Result<f64, SimError> {
+    let plant = ideal_supply_plant::<4>(s)?;
+    let pattern = push_pattern(&plant.params.layout, 0.0);
+    let h = 1e-4;
+    let spins = |volts: f64| {
+        let mut p = plant.clone();
+        let (position, heading) = (p.position, p.heading);
+        for _ in 0..(duration / h).round() as usize {
+            p.step(&Input::Voltages(pattern * volts), &WheelFaults::default(), h);
+            p.velocity = nalgebra::Vector2::zeros();
+            p.omega = 0.0;
+            p.acceleration = omni_core::Acceleration::zero();
+            p.position = position;
+            p.heading = heading;
+        }
+        p.rim_speeds().amax() > threshold
+    };
+    Ok(largest_where(|v| !spins(v), 0.0, plant.params.battery.voltage, 1e-3))
+}
+
+/// Section 8's drive without slip, searched for while driving: the robot starts from rest
+/// in the forward pattern, each motor at `V = step + E` with `E` its back-EMF re-measured
+/// every plant step (0.1 ms: Fig. 10's limit of constant torque), for `duration` s; it
+/// slips when any contact's slip speed exceeds `threshold` m/s. Returns the largest step
+/// that does not slip, to 1 mV. Accelerating moves load from the front wheels to the rear
+/// (the paper: "acceleration can lift the front or side wheels from the floor, or at least
+/// diminish the pressure they exert"), so this step is smaller than the held robot's.
+///
+/// # Errors
+///
+/// The [`SimError`] of building the scenario's four-wheel model.
+pub fn no_slip_step_driving(s: &Scenario, threshold: f64, duration: f64) -> Result<f64, SimError> {
+    let plant = ideal_supply_plant::<4>(s)?;
+    let pattern = push_pattern(&plant.params.layout, 0.0);
+    let supply = plant.params.battery.voltage;
+    let h = 1e-4;
+    let slips = |step: f64| {
+        let mut p = plant.clone();
+        let mut v = SVector::<f64, 4>::zeros();
+        for _ in 0..(duration / h).round() as usize {
+            for (k, d) in p.params.drives.iter().enumerate() {
+                let emf = d.back_emf_constant * d.gear_ratio * p.wheel_speed[k] * pattern[k];
+                v[k] = pattern[k] * supply.min(step + emf.max(0.0));
+            }
+            p.step(&Input::Voltages(v), &WheelFaults::default(), h);
+            if p.contacts.slip.amax() > threshold {
+                return true;
+            }
+        }
+        false
+    };
+    Ok(largest_where(|v| !slips(v), 0.0, supply, 1e-3))
+}
+
+/// Where acceleration lifts a wheel (Section 8: "acceleration can lift sometimes the front
+/// or side wheels from the floor"): the robot of scenario `s` pushed from rest along
+/// `direction` (rad, body frame) by wheel torques in [`push_pattern`] that grow at
+/// `ramp` N m/s, for at most `duration` s. Returns the body's acceleration along
+/// `direction` when a wheel's load first reached zero and that wheel, or `None` and the
+/// largest acceleration reached when no wheel lifted (the grip ran out first).
+///
+/// # Errors
+///
+/// The [`SimError`] of building the scenario's four-wheel model.
+pub fn wheel_lift(s: &Scenario, direction: f64, ramp: f64, duration: f64) -> Result<(f64, Option<usize>), SimError> {
+    let mut plant = ideal_supply_plant::<4>(s)?;
+    let pattern = push_pattern(&plant.params.layout, direction);
+    let along = |a: &omni_core::Acceleration<f64>| a.ax * direction.cos() + a.ay * direction.sin();
+    let h = 1e-4;
+    let mut largest: f64 = 0.0;
+    for k in 0..(duration / h).round() as usize {
+        // The loads of this step come from the acceleration of the last one.
+        let a = along(&plant.acceleration);
+        plant.step(&Input::Torques(pattern * (ramp * k as f64 * h)), &WheelFaults::default(), h);
+        if let Some(lift) = plant.first_lift {
+            return Ok((a, Some(lift.wheel)));
+        }
+        largest = largest.max(a);
+    }
+    Ok((largest, None))
+}
+
+/// The loop of [`split_friction_start`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SplitLoop {
+    /// Four per-wheel speed PIs, each on its own wheel's measured speed (a naive per-wheel
+    /// firmware).
+    Raw,
+    /// The same PIs with Section 10's correction on top: each sees the consistent part of
+    /// the measured speeds, `m' = D D+ m` (the slip that no rigid motion explains removed).
+    Corrected,
+    /// omni-core's controller in this mode, as the scenarios configure it.
+    Firmware(omni_core::ControlMode),
+}
+
+/// What a split-friction start did after 1 s (the robot starts at the origin, heading 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SplitStart {
+    /// Distance travelled along the commanded direction, m.
+    pub forward: f64,
+    /// Distance off the commanded line, m.
+    pub lateral: f64,
+    /// Heading error, degrees.
+    pub heading_deg: f64,
+    /// Energy the contacts dissipated (slip), J.
+    pub slip_energy: f64,
+    /// Largest slip speed of any wheel, m/s.
+    pub peak_slip: f64,
+}
+
+/// A split-friction floor: `mu` for `y < 0` (under the default robot's wheels 0 and 3 at
+/// the start), the scenario's own `mu` elsewhere.
+pub fn split_floor(s: &mut Scenario, mu: f64) {
+    s.floor.patches = vec![crate::scenario::PatchSpec { x_min: -10.0, x_max: 10.0, y_min: -10.0, y_max: 0.0, mu }];
+}
+
+/// Section 10 in the loop: the default robot starts from rest on a split-friction floor
+/// ([`split_floor`]: its right wheels on `mu`, its left wheels on the carpet's 0.8) and
+/// drives forward, the reference ramping at `acceleration` m/s^2 to 1 m/s, for 1 s at 1 kHz, under
+/// `control`. The per-wheel PIs have the firmware's gains, and their forces become voltages
+/// through the firmware's motor model with the back-EMF of the measured speed. Wheel speeds
+/// are the plant's rims (no encoder quantisation); the firmware's controller gets the same
+/// command (1 m/s, its acceleration limit set to `acceleration`).
+///
+/// # Errors
+///
+/// The [`SimError`] of building the default robot's model or its controller.
+pub fn split_friction_start(control: SplitLoop, mu: f64, acceleration: f64) -> Result<SplitStart, SimError> {
+    let mut s = Scenario::default();
+    split_floor(&mut s, mu);
+    let mut model = build::<4>(&s)?;
+    model.config.limits.max_acceleration = acceleration;
+    let layout = model.plant.layout.clone();
+    let config = model.config;
+    let mut firmware = match control {
+        SplitLoop::Firmware(mode) => Some(
+            omni_core::Controller::new(model.robot.clone(), omni_core::ControllerConfig { mode, ..config })
+                .map_err(SimError::core("controller"))?,
+        ),
+        SplitLoop::Raw | SplitLoop::Corrected => None,
+    };
+    let mut plant = Plant::new(model.plant);
+    let mut pids: [omni_core::Pid<f64, 1>; 4] = core::array::from_fn(|_| omni_core::Pid::new(config.wheel));
+    let dt = 1e-3;
+    let command = omni_core::Command::body(Twist::new(1.0, 0.0, 0.0));
+    let mut peak_slip: f64 = 0.0;
+    let mut volts = SVector::<f64, 4>::zeros();
+    for k in 0..1000 {
+        let measured = plant.rim_speeds();
+        if let Some(c) = firmware.as_mut() {
+            let m = omni_core::Measurements { wheel_speeds: measured, gyro_rate: None };
+            volts = c.step(Some(command), &m, dt).voltages;
+        } else {
+            let reference = Twist::new((acceleration * k as f64 * dt).min(1.0), 0.0, 0.0);
+            let setpoints = layout.wheel_speeds(&reference);
+            let seen = if control == SplitLoop::Corrected { layout.make_consistent(&measured) } else { measured };
+            for (i, pid) in pids.iter_mut().enumerate() {
+                let force = pid.update(&nalgebra::Vector1::new(setpoints[i]), &nalgebra::Vector1::new(seen[i]), dt).x;
+                volts[i] = config.motors[i].voltage_for(force, measured[i]).0;
+            }
+        }
+        plant.step(&Input::Voltages(volts), &WheelFaults::default(), dt);
+        peak_slip = peak_slip.max(plant.contacts.slip.amax());
+    }
+    Ok(SplitStart {
+        forward: plant.position.x,
+        lateral: plant.position.y,
+        heading_deg: plant.heading.to_degrees(),
+        slip_energy: plant.energy.contact,
+        peak_slip,
+    })
+}

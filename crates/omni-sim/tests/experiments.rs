@@ -151,3 +151,155 @@ fn top_speed_as_the_axes_turn_towards_90_degrees() {
     assert!((v - 6.38).abs() < 0.05, "{v} m/s");
     assert!(rims.iter().all(|r| r.abs() > 1.5 * v * 85f64.to_radians().cos()), "the wheels slip: {rims:?}");
 }
+
+/// The default robot's first drive, its mass and its geometry (phi = 30 degrees, R = 0.08 m:
+/// the front wheels `L = R sin(phi) = 4 cm` ahead of the centre), for the closed forms below.
+fn default_drive() -> (omni_sim::plant::Drive, f64, f64, f64) {
+    let s = Scenario::default();
+    let d = omni_sim::model::build::<4>(&s).unwrap().plant.drives[0].clone();
+    let phi = 30f64.to_radians();
+    (d, s.robot.mass, phi, 0.08 * phi.sin())
+}
+
+/// Section 8's search for the largest voltage step at which the wheels do not slip, as the
+/// paper does it (the robot held, the voltage raised until a wheel spins), and the same
+/// search while the robot drives (`V = V0 + E`, E re-measured every 0.1 ms), on the default
+/// robot with a stiff friction law (`slip_speed` 0.1 mm/s), a wheel slipping when its slip
+/// exceeds 1 cm/s.
+///
+/// Closed forms from the plant's parameters. Held: the wheel spins steadily at `u` = 1 cm/s
+/// (`w = u / r`) where the motor's torque balances its friction and the floor's
+/// `mu N u / sqrt(u^2 + eps^2)` with `N = m g / 4`:
+/// `V = k_e G w + R / (G k_t eta) [r mu N u / sqrt(u^2 + eps^2) + G^2 b w + G c w / (w + 1/G)]`.
+/// Driving: all four rims push the same `F` (the same current `V0 / R`, the same inertia),
+/// the body accelerates at `m a = 4 F cos(phi) - c_r m g sin(phi)` (less the rollers'
+/// bearing friction), which takes `m a h / (4 L)` of load from each front wheel; the front
+/// wheels slip when `F` reaches their grip `mu' (m g / 4 - m a h / (4 L))` (`mu'` the
+/// friction law at 1 cm/s of slip), and the motor must give `F` plus the rim's inertia
+/// `m_w a cos(phi)` plus its Coulomb friction `G c / r` (by then the wheels turn fast
+/// enough for all of it): `V0 = (F + m_w a cos(phi) + G c / r) R r / (G k_t eta)`.
+///
+/// Measured (V): held 1.150 (closed form 1.151); driving 0.894, 0.650, 0.516 (closed form
+/// 0.891, 0.650, 0.518) with the centre of mass 4, 8, 12 cm high: the step the held robot allows slips the front wheels of the driving one, as the
+/// paper warns ("this result depends on a perfect mass distribution").
+#[test]
+fn largest_no_slip_voltage_step() {
+    use omni_sim::experiments::{no_slip_step_driving, no_slip_step_held};
+    let (d, m, phi, l) = default_drive();
+    let g = omni_core::traction::GRAVITY;
+    let mut s = Scenario::default();
+    s.floor.slip_speed = 1e-4;
+    let (u, eps, mu, cr) = (0.01, s.floor.slip_speed, s.floor.mu, s.floor.roller_coulomb);
+    let (gr, r) = (d.gear_ratio, d.wheel_radius);
+    let volts_per_newton = d.resistance * r / (gr * d.torque_constant * d.efficiency);
+    let grip = u / (u * u + eps * eps).sqrt();
+
+    let held = no_slip_step_held(&s, u, 0.3).unwrap();
+    let w = u / r;
+    let friction = gr * gr * d.viscous_friction * w + gr * d.coulomb_friction * w / (w + 1.0 / gr);
+    let held_closed = d.back_emf_constant * gr * w + volts_per_newton / r * (r * mu * m * g / 4.0 * grip + friction);
+    eprintln!("held: {held:.4} V in the plant, {held_closed:.4} V closed form");
+    assert!((held - held_closed).abs() <= 5e-3 * held_closed, "held: {held} V, closed form {held_closed} V");
+
+    let mut driving = Vec::new();
+    for h in [0.04, 0.08, 0.12] {
+        s.robot.com_height = h;
+        let step = no_slip_step_driving(&s, u, 0.5).unwrap();
+        let mu_eff = mu * grip;
+        let f = mu_eff * m * g * (1.0 + h * cr * phi.sin() / l) / (4.0 * (1.0 + mu_eff * h * phi.cos() / l));
+        let a = (4.0 * f * phi.cos() - cr * m * g * phi.sin()) / m;
+        let rim_mass = d.inertia / (r * r);
+        let closed = (f + rim_mass * a * phi.cos() + gr * d.coulomb_friction / r) * volts_per_newton;
+        eprintln!("driving, centre of mass {h} m high: {step:.4} V in the plant, {closed:.4} V closed form");
+        assert!((step - closed).abs() <= 5e-3 * closed, "h {h}: {step} V, closed form {closed} V");
+        assert!(step < held, "the driving step {step} V is below the held one {held} V");
+        driving.push(step);
+    }
+    assert!(driving.windows(2).all(|w| w[1] < w[0]), "a higher centre of mass allows a smaller step: {driving:?}");
+}
+
+/// Section 8: "acceleration can lift sometimes the front or side wheels from the floor".
+/// The default robot pushed forward from rest by wheel torques growing at 1 N m/s: its
+/// front wheels' load `m g / 4 - m a h / (4 L)` reaches zero at `a = g L / h`. Measured
+/// (m/s^2): 6.539, 4.904, 3.923, 3.270 with the centre of mass 6, 8, 10, 12 cm high, within
+/// 0.1 % of the closed form; at the default 4 cm the grip runs out first (all four wheels
+/// spin at `mu g cos(phi)` = 6.79 m/s^2 less the rollers' friction; reached: 6.75), below the
+/// 9.81 m/s^2 a lift would need.
+#[test]
+fn acceleration_lifts_the_front_wheels() {
+    use omni_sim::experiments::wheel_lift;
+    let (_, _, phi, l) = default_drive();
+    let g = omni_core::traction::GRAVITY;
+    let mut table = Vec::new();
+    for h in [0.06, 0.08, 0.10, 0.12] {
+        let mut s = Scenario::default();
+        s.robot.com_height = h;
+        let (a, wheel) = wheel_lift(&s, 0.0, 1.0, 3.0).unwrap();
+        let closed = g * l / h;
+        table.push((h, a, closed));
+        assert!(matches!(wheel, Some(0 | 1)), "h {h}: a front wheel lifts, not {wheel:?}");
+        assert!((a - closed).abs() <= 1e-3 * closed, "h {h}: lifts at {a} m/s^2, closed form {closed}");
+    }
+    eprintln!("(centre of mass height m, acceleration at the lift m/s^2, g L / h): {table:?}");
+    let s = Scenario::default();
+    let (a, wheel) = wheel_lift(&s, 0.0, 1.0, 3.0).unwrap();
+    let grip = s.floor.mu * g * phi.cos();
+    eprintln!("default height: {wheel:?}, largest acceleration {a} m/s^2 (grip {grip}, a lift needs {})", g * l / 0.04);
+    assert!(wheel.is_none() && a < g * l / s.robot.com_height, "{wheel:?} at {a} m/s^2");
+    assert!(a <= grip && a >= 0.99 * grip, "the grip runs out at {a} m/s^2, mu g cos(phi) = {grip}");
+}
+
+/// Section 10 in the loop: the paper proposes to correct the wheel speeds "on top of the
+/// normal PID control" by removing their inconsistent part, `m' = D D+ m`. A split-friction
+/// start (the right wheels on `mu = 0.3`, the left on the carpet's 0.8, the reference
+/// ramping at 2 m/s^2 to 1 m/s, 1 s) under four per-wheel speed PIs with the firmware's
+/// gains: with the correction each PI sees only 3/4 of its own wheel's spin (and the other
+/// wheels a quarter of it each), so the spinning wheels keep pushing. Measured (heading
+/// error degrees, off the line mm, slip energy mJ, peak slip cm/s): raw speeds -0.64, -9.2,
+/// 6.2, 2.0; corrected -2.62, -36.9, 22.1, 4.3; omni-core's per-wheel mode (the correction
+/// plus traction limits and the slip monitor's derate) -0.72, -9.9, 6.8, 0.94; omni-core's
+/// decoupled default -0.72, -9.8, 6.8, 1.0. The correction belongs in the motion estimate (Section 9), not in each wheel's loop.
+#[test]
+fn section_10_correction_in_the_loop() {
+    use omni_core::ControlMode;
+    use omni_sim::experiments::{SplitLoop, split_friction_start};
+    let loops = [
+        (SplitLoop::Raw, -0.6406, -9.173, 6.203, 1.962),
+        (SplitLoop::Corrected, -2.621, -36.93, 22.12, 4.254),
+        (SplitLoop::Firmware(ControlMode::PerWheel), -0.7211, -9.895, 6.804, 0.9428),
+        (SplitLoop::Firmware(ControlMode::Decoupled), -0.7198, -9.812, 6.788, 1.009),
+    ];
+    let mut runs = Vec::new();
+    for (control, heading, lateral_mm, energy_mj, slip_cm_s) in loops {
+        let r = split_friction_start(control, 0.3, 2.0).unwrap();
+        eprintln!("{control:?}: {r:?}");
+        let close = |x: f64, want: f64| (x - want).abs() <= 0.01 * want.abs();
+        assert!(close(r.heading_deg, heading), "{control:?}: heading {} deg, documented {heading}", r.heading_deg);
+        assert!(close(r.lateral * 1e3, lateral_mm), "{control:?}: {} m off the line", r.lateral);
+        assert!(
+            close(r.slip_energy * 1e3, energy_mj),
+            "{control:?}: slip {} J, documented {energy_mj} mJ",
+            r.slip_energy
+        );
+        assert!(close(r.peak_slip * 1e2, slip_cm_s), "{control:?}: peak slip {} m/s", r.peak_slip);
+        assert!(r.forward > 0.74, "{control:?}: {} m forward (0.75 without slip)", r.forward);
+        runs.push(r);
+    }
+    let (raw, corrected) = (runs[0], runs[1]);
+    assert!(corrected.heading_deg.abs() > 3.0 * raw.heading_deg.abs(), "{corrected:?} against {raw:?}");
+    assert!(corrected.slip_energy > 3.0 * raw.slip_energy, "{corrected:?} against {raw:?}");
+    // With mu = 0.2 on the right none of the four holds the heading (measured: 30 to 70
+    // degrees turned in that second).
+    for (control, ..) in loops {
+        let r = split_friction_start(control, 0.2, 2.0).unwrap();
+        assert!(r.heading_deg.abs() > 25.0, "{control:?} on mu 0.2: {r:?}");
+    }
+    // On a floor where nothing slips, the wheel speeds are consistent and the correction
+    // changes nothing: the difference above is the slip's.
+    let (raw, corrected) = (
+        split_friction_start(SplitLoop::Raw, 0.8, 2.0).unwrap(),
+        split_friction_start(SplitLoop::Corrected, 0.8, 2.0).unwrap(),
+    );
+    assert!((raw.heading_deg - corrected.heading_deg).abs() < 1e-3, "{raw:?} against {corrected:?}");
+    assert!((raw.forward - corrected.forward).abs() < 1e-5, "{raw:?} against {corrected:?}");
+}
