@@ -25,7 +25,11 @@
 //!   holds still),
 //! * and the force exceeds what an error of the back-EMF constant could hide
 //!   ([`MotorMonitorConfig::emf_uncertainty`]): at speed most of the voltage is back-EMF,
-//!   and a steady deficit could also be a slightly wrong constant.
+//!   and a steady deficit could also be a slightly wrong constant; and it is at least
+//!   [`MotorMonitorConfig::force_uncertainty`] of the largest motor's force: a few per cent
+//!   of error in the big forces (their inertia, the voltages' latency) leaves a residual as
+//!   large as a small force (without this rule, hard starts while turning dropped healthy
+//!   motors of kiwi and six-wheel robots).
 //!
 //! Limits, measured in omni-sim (docs/RELIABILITY.md): with the firmware's parameters right
 //! it finds a motor lost under load in 50 to 100 ms and raises no false alarm in any shipped
@@ -78,13 +82,19 @@ pub struct MotorMonitorConfig<T> {
     /// while its expected force exceeds this share of its back-EMF's part (at 1 m/s the
     /// default robot's back-EMF is worth 22 N, so 5 % of it is 1.1 N).
     pub emf_uncertainty: T,
+    /// The relative error of the model's forces to allow for: a motor is only judged while
+    /// its expected force exceeds this share of the largest motor's. When one motor pushes
+    /// far less than the others, a few per cent of error in the others' forces (their
+    /// inertia, the latency of the voltages) leaves a residual as large as its whole force.
+    pub force_uncertainty: T,
     /// Consecutive ticks the evidence must last.
     pub debounce: u16,
 }
 
 impl<T: Real> Default for MotorMonitorConfig<T> {
     /// 15 ms filters, 0.5 s drift, 40 ms window, 80 % share, deficit 0.6 to 1.4,
-    /// 0.3 m/s^2, hypotheses 30 % apart, model-wide error up to 30 %, back-EMF 5 %, 5 ticks.
+    /// 0.3 m/s^2, hypotheses 30 % apart, model-wide error up to 30 %, back-EMF 5 %, forces
+    /// 30 % of the largest, 5 ticks.
     fn default() -> Self {
         let c = |x: f64| nalgebra::convert::<f64, T>(x);
         Self {
@@ -98,6 +108,7 @@ impl<T: Real> Default for MotorMonitorConfig<T> {
             distinct: c(0.3),
             max_model_error: c(0.3),
             emf_uncertainty: c(0.05),
+            force_uncertainty: c(0.3),
             debounce: 5,
         }
     }
@@ -129,6 +140,7 @@ impl<T: Real> MotorMonitorConfig<T> {
         in_range(self.distinct, "motor_monitor.distinct", 0.0, 1.0)?;
         in_range(self.max_model_error, "motor_monitor.max_model_error", 0.0, f64::INFINITY)?;
         in_range(self.emf_uncertainty, "motor_monitor.emf_uncertainty", 0.0, f64::INFINITY)?;
+        in_range(self.force_uncertainty, "motor_monitor.force_uncertainty", 0.0, 1.0)?;
         if self.debounce == 0 {
             return Err(Error::OutOfRange {
                 what: "motor_monitor.debounce",
@@ -318,6 +330,7 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
                     suspect = Some((k, share, deficit));
                 }
             }
+            let largest = self.force[1].iter().fold(T::zero(), |m, f| m.max(f.abs()));
             for (k, n) in self.counters.iter_mut().enumerate() {
                 let evidence = suspect.is_some_and(|(j, share, deficit)| {
                     let signal2 = self.own[1].get(j).copied().unwrap_or_else(T::zero);
@@ -331,6 +344,7 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
                         && deficit <= c.max_deficit
                         && signal2 >= c.min_signal * c.min_signal
                         && f >= c.emf_uncertainty * e
+                        && f >= c.force_uncertainty * largest
                 });
                 *n = if evidence { n.saturating_add(1) } else { 0 };
                 if *n >= c.debounce {

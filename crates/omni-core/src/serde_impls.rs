@@ -155,6 +155,7 @@ unchecked_twin!(MotorMonitorConfig, MotorMonitorConfigUnchecked, "MotorMonitorCo
     distinct: T,
     max_model_error: T,
     emf_uncertainty: T,
+    force_uncertainty: T,
     debounce: u16,
 });
 

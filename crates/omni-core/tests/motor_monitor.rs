@@ -79,3 +79,20 @@ fn a_dead_motor_among_four_pushing_is_found_and_named() {
         assert!(tick < 60, "motor {k} found only after {tick} ticks");
     }
 }
+
+/// A motor that pushes far less than the others is not judged (`force_uncertainty`, 30 %
+/// of the largest force by default): a few per cent of error in the others' forces leaves a
+/// residual as large as its whole force. Here the residual is exactly that of motor 1 dead,
+/// which a small force cannot be told from; above the share the same loss is found.
+#[test]
+fn a_motor_pushing_little_is_not_judged() {
+    for (small, judged) in [(0.5, false), (0.8, false), (1.0, true), (1.5, true)] {
+        let forces = SVector::<f64, 4>::new(3.0, small, -3.0, 0.2);
+        let found = first_failure(forces, without(forces, 1), 300);
+        if judged {
+            assert_eq!(found.map(|(_, k)| k), Some(1), "motor 1 at {small} N of 3 N: {found:?}");
+        } else {
+            assert_eq!(found, None, "motor 1 at {small} N of 3 N was judged");
+        }
+    }
+}

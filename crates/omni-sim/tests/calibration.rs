@@ -96,6 +96,14 @@ fn odometry_error<const N: usize>(r: &RunResult, layout: &Layout<f64, N>, scales
 fn calibrate_once<const N: usize>(spec: &LayoutSpec, drive: Drive, seed: u64) -> ((f64, f64), (f64, f64, f64)) {
     let s = calibration_drive::<N>(spec, drive, seed);
     let r = run(&s, &mut |_| {}).unwrap();
+    // The firmware's motor monitor keeps every motor through the drive (hard starts and
+    // stops while turning, a model 3 % and 2 degrees off): no false alarm. (Before the
+    // monitor's `force_uncertainty`, it dropped 2 of 3 kiwi motors and 5 of 6 six-wheel ones.)
+    let t = r.log.column("t").unwrap();
+    for k in 0..N {
+        let dropped = r.log.column(&format!("healthy_{k}")).unwrap().iter().position(|h| *h < 0.5).map(|i| t[i]);
+        assert!(dropped.is_none(), "seed {seed}: the motor monitor dropped healthy motor {k} at {dropped:?} s");
+    }
     let layout = omni_sim::model::build_layout::<N>(&s.robot.layout).unwrap();
     let fit = calibrate(&r.log, &layout, 1.0).unwrap();
     eprintln!("seed {seed}: {} of {} windows used", fit.used, fit.windows);
@@ -139,8 +147,8 @@ fn calibrate_once<const N: usize>(spec: &LayoutSpec, drive: Drive, seed: u64) ->
 /// Four seeds of one layout: the worst radius error, angle error (degrees), and odometry
 /// error after over before, each asserted within the bounds (0.3 %, 0.3 degrees, a
 /// third) and within 5 % of what was measured (`measured`, the figures of docs/ESTIMATION.md):
-/// the paper's robot 0.183 %, 0.088 deg, 0.102; three wheels 0.185 %, 0.078 deg, 0.039;
-/// mecanum 0.197 %, 0.196 deg, 0.094; six wheels 0.109 %, 0.201 deg, 0.082.
+/// the paper's robot 0.183 %, 0.088 deg, 0.102; three wheels 0.234 %, 0.053 deg, 0.047;
+/// mecanum 0.197 %, 0.196 deg, 0.094; six wheels 0.091 %, 0.189 deg, 0.062.
 fn calibrate_layout<const N: usize>(name: &str, spec: &LayoutSpec, drive: Drive, measured: (f64, f64, f64)) {
     let mut worst = (0.0f64, 0.0f64);
     let mut worst_ratio = 0.0f64;
@@ -185,7 +193,7 @@ fn wheel_geometry_is_calibrated_from_driving_on_three_wheels() {
         "kiwi",
         &LayoutSpec::Regular { wheels: 3, radius: 0.09, offset_deg: 60.0 },
         OMNI,
-        (0.185, 0.078, 0.039),
+        (0.234, 0.053, 0.047),
     );
 }
 
@@ -205,7 +213,7 @@ fn wheel_geometry_is_calibrated_from_driving_on_six_wheels() {
         "six",
         &LayoutSpec::Regular { wheels: 6, radius: 0.12, offset_deg: 30.0 },
         OMNI,
-        (0.109, 0.201, 0.082),
+        (0.091, 0.189, 0.062),
     );
 }
 
