@@ -330,23 +330,24 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
                     suspect = Some((k, share, deficit));
                 }
             }
-            let largest = self.force[1].iter().fold(T::zero(), |m, f| m.max(f.abs()));
+            // The suspect's evidence, judged once (the counters of the others reset).
+            let evident = suspect.and_then(|(j, share, deficit)| {
+                let signal2 = self.own[1].get(j).copied().unwrap_or_else(T::zero);
+                // The missing force must exceed what an error of the back-EMF constant could
+                // hide (at speed most of the voltage is back-EMF) and what a few per cent of
+                // error in the largest force could.
+                let f = self.force[1].get(j).copied().unwrap_or_else(T::zero).abs();
+                let e = self.emf[1].get(j).copied().unwrap_or_else(T::zero).abs();
+                let ok = share >= c.min_share
+                    && deficit >= c.min_deficit
+                    && deficit <= c.max_deficit
+                    && signal2 >= c.min_signal * c.min_signal
+                    && f >= c.emf_uncertainty * e
+                    && self.force[1].iter().all(|x| f >= c.force_uncertainty * x.abs());
+                ok.then_some(j)
+            });
             for (k, n) in self.counters.iter_mut().enumerate() {
-                let evidence = suspect.is_some_and(|(j, share, deficit)| {
-                    let signal2 = self.own[1].get(j).copied().unwrap_or_else(T::zero);
-                    // The missing force must exceed what an error of the back-EMF constant
-                    // could hide: at speed most of the voltage is back-EMF.
-                    let f = self.force[1].get(j).copied().unwrap_or_else(T::zero).abs();
-                    let e = self.emf[1].get(j).copied().unwrap_or_else(T::zero).abs();
-                    j == k
-                        && share >= c.min_share
-                        && deficit >= c.min_deficit
-                        && deficit <= c.max_deficit
-                        && signal2 >= c.min_signal * c.min_signal
-                        && f >= c.emf_uncertainty * e
-                        && f >= c.force_uncertainty * largest
-                });
-                *n = if evidence { n.saturating_add(1) } else { 0 };
+                *n = if evident == Some(k) { n.saturating_add(1) } else { 0 };
                 if *n >= c.debounce {
                     failed = Some(k);
                 }
