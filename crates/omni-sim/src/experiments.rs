@@ -104,17 +104,11 @@ pub fn top_speed(phi_deg: f64, volts: f64, step: f64, duration: f64) -> Result<(
     // A stiff friction law (creep 0.1 mm/s at the limit), so that the rims roll at the
     // kinematic speed to within 0.2 mm/s.
     s.floor.slip_speed = 1e-4;
-    let mut params = build::<4>(&s)?.plant;
-    params.battery.resistance = 0.0;
-    let mut plant = Plant::new(params);
+    let mut plant = ideal_supply_plant::<4>(&s)?;
     let pattern = SVector::<f64, 4>::new(1.0, -1.0, -1.0, 1.0);
     let h = 1e-3;
-    let mut v = SVector::<f64, 4>::zeros();
     for _ in 0..(duration / h).round() as usize {
-        for (i, d) in plant.params.drives.iter().enumerate() {
-            let emf = d.back_emf_constant * d.gear_ratio * plant.wheel_speed[i] * pattern[i];
-            v[i] = pattern[i] * volts.min(step + emf.max(0.0));
-        }
+        let v = step_plus_emf(&plant, &pattern, step, volts);
         plant.step(&Input::Voltages(v), &WheelFaults::default(), h);
     }
     Ok((plant.body_twist().vx, plant.rim_speeds()))
@@ -246,6 +240,16 @@ fn ideal_supply_plant<const N: usize>(s: &Scenario) -> Result<Plant<N>, SimError
     Ok(Plant::new(params))
 }
 
+/// Section 8's drive: each motor in `pattern` at `V = min(cap, step + E)`, with `E` its
+/// back-EMF at the wheel's speed now (towards the pattern's sense; none against it).
+fn step_plus_emf(plant: &Plant<4>, pattern: &SVector<f64, 4>, step: f64, cap: f64) -> SVector<f64, 4> {
+    SVector::from_fn(|k, _| {
+        let d = &plant.params.drives[k];
+        let emf = d.back_emf_constant * d.gear_ratio * plant.wheel_speed[k] * pattern[k];
+        pattern[k] * cap.min(step + emf.max(0.0))
+    })
+}
+
 /// Each wheel's share of a force on the body along `direction` (rad, body frame) without
 /// torque: the velocity coupling's column of that direction, `D (cos, sin, 0)`, normalised
 /// to a largest entry of 1 (for a symmetric layout the least-norm pattern, e.g.
@@ -305,12 +309,8 @@ pub fn no_slip_step_driving(s: &Scenario, threshold: f64, duration: f64) -> Resu
     let h = 1e-4;
     let slips = |step: f64| {
         let mut p = plant.clone();
-        let mut v = SVector::<f64, 4>::zeros();
         for _ in 0..(duration / h).round() as usize {
-            for (k, d) in p.params.drives.iter().enumerate() {
-                let emf = d.back_emf_constant * d.gear_ratio * p.wheel_speed[k] * pattern[k];
-                v[k] = pattern[k] * supply.min(step + emf.max(0.0));
-            }
+            let v = step_plus_emf(&p, &pattern, step, supply);
             p.step(&Input::Voltages(v), &WheelFaults::default(), h);
             if p.contacts.slip.amax() > threshold {
                 return true;
