@@ -164,8 +164,7 @@ fn default_drive() -> (omni_sim::plant::Drive, f64, f64, f64) {
 /// Section 8's search for the largest voltage step at which the wheels do not slip, as the
 /// paper does it (the robot held, the voltage raised until a wheel spins), and the same
 /// search while the robot drives (`V = V0 + E`, E re-measured every 0.1 ms), on the default
-/// robot with a stiff friction law (`slip_speed` 0.1 mm/s), a wheel slipping when its slip
-/// exceeds 1 cm/s.
+/// robot with a stiff friction law (`slip_speed` 0.01 mm/s).
 ///
 /// Closed forms from the plant's parameters. Held: the wheel spins steadily at `u` = 1 cm/s
 /// (`w = u / r`) where the motor's torque balances its friction and the floor's
@@ -174,48 +173,66 @@ fn default_drive() -> (omni_sim::plant::Drive, f64, f64, f64) {
 /// Driving: all four rims push the same `F` (the same current `V0 / R`, the same inertia),
 /// the body accelerates at `m a = 4 F cos(phi) - c_r m g sin(phi)` (less the rollers'
 /// bearing friction), which takes `m a h / (4 L)` of load from each front wheel; the front
-/// wheels slip when `F` reaches their grip `mu' (m g / 4 - m a h / (4 L))` (`mu'` the
-/// friction law at 1 cm/s of slip), and the motor must give `F` plus the rim's inertia
-/// `m_w a cos(phi)` plus its Coulomb friction `G c / r` (by then the wheels turn fast
-/// enough for all of it): `V0 = (F + m_w a cos(phi) + G c / r) R r / (G k_t eta)`.
+/// wheels slip when `F` reaches their grip `mu (m g / 4 - m a h / (4 L))`, and the motor
+/// must give `F` plus the rim's inertia `m_w a cos(phi)` plus its own friction. That
+/// friction grows from nothing at rest to `G c / r` once the wheels turn (within tens of
+/// ms), so there are two closed forms: without it (the first milliseconds, the lower bound)
+/// and with all of it (steady driving). How much sliding counts as a slip decides where in
+/// between the plant's answer lies: a brief slide of 0.3 mm/s near the lower bound, 1 cm/s
+/// at the upper.
 ///
-/// Measured (V): held 1.150 (closed form 1.151); driving 0.894, 0.650, 0.516 (closed form
-/// 0.891, 0.650, 0.518) with the centre of mass 4, 8, 12 cm high: the step the held robot allows slips the front wheels of the driving one, as the
-/// paper warns ("this result depends on a perfect mass distribution").
+/// Measured (V): held 1.150 (closed form 1.151). Driving, centre of mass 4 / 8 / 12 cm high:
+/// slides of 0.3 mm/s from 0.870 / 0.623 / 0.487, of 1 cm/s from 0.894 / 0.650 / 0.516;
+/// closed forms 0.833 / 0.592 / 0.460 at the start and 0.891 / 0.650 / 0.518 steady. The
+/// step the held robot allows slips the front wheels of the driving one, as the paper warns
+/// ("this result depends on a perfect mass distribution").
 #[test]
 fn largest_no_slip_voltage_step() {
     use omni_sim::experiments::{no_slip_step_driving, no_slip_step_held};
     let (d, m, phi, l) = default_drive();
     let g = omni_core::traction::GRAVITY;
     let mut s = Scenario::default();
-    s.floor.slip_speed = 1e-4;
-    let (u, eps, mu, cr) = (0.01, s.floor.slip_speed, s.floor.mu, s.floor.roller_coulomb);
+    s.floor.slip_speed = 1e-5;
+    let (eps, mu, cr) = (s.floor.slip_speed, s.floor.mu, s.floor.roller_coulomb);
     let (gr, r) = (d.gear_ratio, d.wheel_radius);
     let volts_per_newton = d.resistance * r / (gr * d.torque_constant * d.efficiency);
-    let grip = u / (u * u + eps * eps).sqrt();
 
+    let u = 0.01;
     let held = no_slip_step_held(&s, u, 0.3).unwrap();
     let w = u / r;
+    let grip = u / (u * u + eps * eps).sqrt();
     let friction = gr * gr * d.viscous_friction * w + gr * d.coulomb_friction * w / (w + 1.0 / gr);
     let held_closed = d.back_emf_constant * gr * w + volts_per_newton / r * (r * mu * m * g / 4.0 * grip + friction);
     eprintln!("held: {held:.4} V in the plant, {held_closed:.4} V closed form");
     assert!((held - held_closed).abs() <= 5e-3 * held_closed, "held: {held} V, closed form {held_closed} V");
 
-    let mut driving = Vec::new();
+    let mut first_slide = Vec::new();
     for h in [0.04, 0.08, 0.12] {
         s.robot.com_height = h;
-        let step = no_slip_step_driving(&s, u, 0.5).unwrap();
-        let mu_eff = mu * grip;
-        let f = mu_eff * m * g * (1.0 + h * cr * phi.sin() / l) / (4.0 * (1.0 + mu_eff * h * phi.cos() / l));
+        let f = mu * m * g * (1.0 + h * cr * phi.sin() / l) / (4.0 * (1.0 + mu * h * phi.cos() / l));
         let a = (4.0 * f * phi.cos() - cr * m * g * phi.sin()) / m;
         let rim_mass = d.inertia / (r * r);
-        let closed = (f + rim_mass * a * phi.cos() + gr * d.coulomb_friction / r) * volts_per_newton;
-        eprintln!("driving, centre of mass {h} m high: {step:.4} V in the plant, {closed:.4} V closed form");
-        assert!((step - closed).abs() <= 5e-3 * closed, "h {h}: {step} V, closed form {closed} V");
-        assert!(step < held, "the driving step {step} V is below the held one {held} V");
-        driving.push(step);
+        let start = (f + rim_mass * a * phi.cos()) * volts_per_newton;
+        let steady = start + gr * d.coulomb_friction / r * volts_per_newton;
+        let steps: Vec<f64> = [3e-4, 1e-3, 1e-2].iter().map(|t| no_slip_step_driving(&s, *t, 0.5).unwrap()).collect();
+        eprintln!(
+            "driving, centre of mass {h} m high: {steps:.4?} V for slides of 0.3 mm/s, 1 mm/s, 1 cm/s; closed forms {start:.4} (start), {steady:.4} (steady)"
+        );
+        assert!(steps.windows(2).all(|w| w[0] <= w[1]), "h {h}: a larger slide allows a larger step: {steps:?}");
+        assert!(steps[0] >= start, "h {h}: {} V below the lower bound {start} V", steps[0]);
+        assert!(steps[2] <= 1.005 * steady, "h {h}: {} V above the steady closed form {steady} V", steps[2]);
+        assert!(
+            (steps[2] - steady).abs() <= 5e-3 * steady,
+            "h {h}: {} V at 1 cm/s, steady closed form {steady} V",
+            steps[2]
+        );
+        assert!(steps[2] < held, "the driving step {} V is below the held one {held} V", steps[2]);
+        first_slide.push(steps[0]);
     }
-    assert!(driving.windows(2).all(|w| w[1] < w[0]), "a higher centre of mass allows a smaller step: {driving:?}");
+    assert!(
+        first_slide.windows(2).all(|w| w[1] < w[0]),
+        "a higher centre of mass allows a smaller step: {first_slide:?}"
+    );
 }
 
 /// Section 8: "acceleration can lift sometimes the front or side wheels from the floor".
