@@ -29,7 +29,10 @@
 //!   [`MotorMonitorConfig::force_uncertainty`] of the largest motor's force: a few per cent
 //!   of error in the big forces (their inertia, the voltages' latency) leaves a residual as
 //!   large as a small force (without this rule, hard starts while turning dropped healthy
-//!   motors of kiwi and six-wheel robots).
+//!   motors of kiwi and six-wheel robots). The cost: a dead motor that carried less than
+//!   that share is found only once it has to carry more (on the default robot driving along
+//!   a line at 45 to 50 degrees, where the lost motor carries a fifth to a quarter of the
+//!   speed, about 200 to 250 ms instead of 110 to 150, measured once in review).
 //!
 //! Limits, measured in omni-sim (docs/RELIABILITY.md): with the firmware's parameters right
 //! it finds a motor lost under load in 50 to 100 ms and raises no false alarm in any shipped
@@ -94,7 +97,7 @@ pub struct MotorMonitorConfig<T> {
 impl<T: Real> Default for MotorMonitorConfig<T> {
     /// 15 ms filters, 0.5 s drift, 40 ms window, 80 % share, deficit 0.6 to 1.4,
     /// 0.3 m/s^2, hypotheses 30 % apart, model-wide error up to 30 %, back-EMF 5 %, forces
-    /// 30 % of the largest, 5 ticks.
+    /// 35 % of the largest, 5 ticks.
     fn default() -> Self {
         let c = |x: f64| nalgebra::convert::<f64, T>(x);
         Self {
@@ -108,7 +111,7 @@ impl<T: Real> Default for MotorMonitorConfig<T> {
             distinct: c(0.3),
             max_model_error: c(0.3),
             emf_uncertainty: c(0.05),
-            force_uncertainty: c(0.3),
+            force_uncertainty: c(0.35),
             debounce: 5,
         }
     }

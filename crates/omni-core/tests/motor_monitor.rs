@@ -80,13 +80,15 @@ fn a_dead_motor_among_four_pushing_is_found_and_named() {
     }
 }
 
-/// A motor that pushes far less than the others is not judged (`force_uncertainty`, 30 %
+/// A motor that pushes far less than the others is not judged (`force_uncertainty`, 35 %
 /// of the largest force by default): a few per cent of error in the others' forces leaves a
-/// residual as large as its whole force. Here the residual is exactly that of motor 1 dead,
-/// which a small force cannot be told from; above the share the same loss is found.
+/// residual as large as its whole force. Here the residual is exactly that of motor 1 dead:
+/// at 0.8 and 1.0 N of 3 N it is found without the rule (measured) and not with it; above
+/// the share the same loss is found. This is the rule's cost: a dead motor that carried
+/// less than 35 % of the largest force is found only once it has to carry more.
 #[test]
 fn a_motor_pushing_little_is_not_judged() {
-    for (small, judged) in [(0.5, false), (0.8, false), (1.0, true), (1.5, true)] {
+    for (small, judged) in [(0.8, false), (1.0, false), (1.5, true), (2.0, true)] {
         let forces = SVector::<f64, 4>::new(3.0, small, -3.0, 0.2);
         let found = first_failure(forces, without(forces, 1), 300);
         if judged {

@@ -161,3 +161,67 @@ fn encoder_noise_gives_no_false_slip_alarms_up_to_one_tick() {
     }
     eprintln!("encoder noise (ticks): false slip alarms, healthy motors dropped: {printed:?}");
 }
+
+/// The motor monitor keeps every healthy motor through hard starts and stops while turning:
+/// three rounds of eight directions 45 degrees apart (2.5 s each with a turn alternating in
+/// sense, 0.5 s stops between, each round turned by 0.4 rad), at four speed and turn pairs, two starting directions, with
+/// the firmware's model exact and 3 % and 2 degrees off per wheel, on the kiwi, the
+/// six-wheel and the paper's robot (48 runs). With the monitor's `force_uncertainty` at
+/// 0.3 one six-wheel run (0.6 m/s, 2 rad/s, the model off) dropped a healthy motor; the
+/// default is 0.35.
+#[test]
+fn hard_starts_while_turning_drop_no_healthy_motor() {
+    use omni_sim::scenario::{LayoutSpec, MismatchSpec, SegmentSpec};
+    const RADIUS: [f64; 6] = [0.03, -0.02, 0.01, -0.03, 0.02, -0.01];
+    const ANGLE: [f64; 6] = [2.0, -1.5, 0.5, -2.0, 1.0, -0.5];
+    let layouts = [
+        (LayoutSpec::Regular { wheels: 3, radius: 0.09, offset_deg: 60.0 }, 3),
+        (LayoutSpec::Regular { wheels: 6, radius: 0.12, offset_deg: 30.0 }, 6),
+        (Scenario::default().robot.layout, 4),
+    ];
+    let mut dropped = Vec::new();
+    for (layout, n) in &layouts {
+        for (speed, turn) in [(0.8, 1.0), (1.0, 1.5), (0.6, 2.0), (1.2, 0.5)] {
+            for phase in [0.0, 0.2] {
+                for mismatch in [false, true] {
+                    let mut s = Scenario::default();
+                    s.robot.layout = layout.clone();
+                    if mismatch {
+                        s.robot.mismatch = MismatchSpec {
+                            wheel_radius: RADIUS[..*n].to_vec(),
+                            drive_angle_deg: ANGLE[..*n].to_vec(),
+                            ..MismatchSpec::default()
+                        };
+                    }
+                    s.command.waypoints.clear();
+                    s.command.segments = (0..24)
+                        .flat_map(|k| {
+                            let round = k / 8;
+                            let a = f64::from(k) * std::f64::consts::FRAC_PI_4 + f64::from(round) * 0.4 + phase;
+                            let sense = if k % 2 == round % 2 { 1.0 } else { -1.0 };
+                            let frame = omni_core::Frame::Body;
+                            [
+                                SegmentSpec {
+                                    duration: 2.5,
+                                    vx: speed * a.cos(),
+                                    vy: speed * a.sin(),
+                                    omega: turn * sense,
+                                    frame,
+                                },
+                                SegmentSpec { duration: 0.5, vx: 0.0, vy: 0.0, omega: 0.0, frame },
+                            ]
+                        })
+                        .collect();
+                    s.sim.duration = 72.0;
+                    s.faults.clear();
+                    s.floor.patches.clear();
+                    let r = run(&s, &mut |_| {}).unwrap();
+                    for k in healthy_dropped(&r, *n) {
+                        dropped.push((*n, speed, turn, phase, mismatch, k));
+                    }
+                }
+            }
+        }
+    }
+    assert!(dropped.is_empty(), "healthy motors dropped (wheels, speed, turn, phase, mismatch, motor): {dropped:?}");
+}
