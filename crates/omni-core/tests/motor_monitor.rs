@@ -98,3 +98,17 @@ fn a_motor_pushing_little_is_not_judged() {
         }
     }
 }
+
+/// `force_uncertainty` is a share: outside `[0, 1]` or not a number, the configuration is
+/// refused and the error names the field.
+#[test]
+fn force_uncertainty_is_validated() {
+    for v in [-0.1, 1.5, f64::NAN, f64::INFINITY] {
+        let c = MotorMonitorConfig { force_uncertainty: v, ..MotorMonitorConfig::default() };
+        let err = c.validate().expect_err("accepted").to_string();
+        assert!(err.contains("motor_monitor.force_uncertainty"), "{v}: {err}");
+    }
+    for v in [0.0, 1.0] {
+        assert!(MotorMonitorConfig { force_uncertainty: v, ..MotorMonitorConfig::default() }.validate().is_ok());
+    }
+}
