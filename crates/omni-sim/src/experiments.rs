@@ -323,8 +323,8 @@ pub fn no_slip_step_driving(s: &Scenario, threshold: f64, duration: f64) -> Resu
 
 /// Where acceleration lifts a wheel (Section 8: "acceleration can lift sometimes the front
 /// or side wheels from the floor"): the robot of scenario `s` pushed from rest along
-/// `direction` (rad, body frame) by wheel torques in [`push_pattern`] that grow at
-/// `ramp` N m/s, for at most `duration` s. Returns the body's acceleration along
+/// `direction` (rad, body frame) by wheel torques in the pattern `D (cos, sin, 0)` (largest
+/// entry 1) that grow at `ramp` N m/s, for at most `duration` s. Returns the body's acceleration along
 /// `direction` when a wheel's load first reached zero and that wheel, or `None` and the
 /// largest acceleration reached when no wheel lifted (the grip ran out first).
 ///
