@@ -16,6 +16,13 @@ fn layout() -> Layout<f64, 4> {
     Layout::symmetric4(30f64.to_radians(), 0.08).unwrap()
 }
 
+/// `pose` moved for `dt` s at the body twist `twist`, by the exact SE(2) displacement.
+fn moved(pose: &Pose<f64>, twist: &Twist<f64>, dt: f64) -> Pose<f64> {
+    let (dx, dy, dth) = se2_displacement(twist, dt);
+    let (s, c) = pose.heading.sin_cos();
+    Pose { x: pose.x + c * dx - s * dy, y: pose.y + s * dx + c * dy, heading: pose.heading + dth }
+}
+
 /// The truth: a rigid body whose twist follows the filter's own motion model (white
 /// acceleration noise), and its pose.
 struct Truth {
@@ -25,11 +32,7 @@ struct Truth {
 
 impl Truth {
     fn advance(&mut self, dt: f64, cfg: &EstimatorConfig<f64>, rng: &mut Pcg64) {
-        let (dx, dy, dth) = se2_displacement(&self.twist, dt);
-        let (s, c) = self.pose.heading.sin_cos();
-        self.pose.x += c * dx - s * dy;
-        self.pose.y += s * dx + c * dy;
-        self.pose.heading += dth;
+        self.pose = moved(&self.pose, &self.twist, dt);
         let a = Normal::new(0.0, cfg.acceleration * dt).unwrap();
         let w = Normal::new(0.0, cfg.angular_acceleration * dt).unwrap();
         self.twist.vx += a.sample(rng);
@@ -127,9 +130,7 @@ fn latency_compensation_is_exact_without_noise() {
     let mut truth = start;
     let mut fix_pose = None;
     for k in 0..200 {
-        let (dx, dy, dth) = se2_displacement(&twist, dt);
-        let (s, c) = truth.heading.sin_cos();
-        truth = Pose { x: truth.x + c * dx - s * dy, y: truth.y + s * dx + c * dy, heading: truth.heading + dth };
+        truth = moved(&truth, &twist, dt);
         let m = l.wheel_speeds(&twist);
         on_time.update(&m, &SVector::zeros(), Some(twist.omega), dt);
         late.update(&m, &SVector::zeros(), Some(twist.omega), dt);
@@ -173,9 +174,7 @@ fn a_dropped_wheel_sample_still_uses_the_gyro_and_the_time() {
     let mut covariance_before = 0.0;
     for k in 0..300 {
         let twist = if (100..200).contains(&k) { Twist::new(0.6, 0.0, 0.5) } else { Twist::new(0.6, 0.0, 1.5) };
-        let (dx, dy, dth) = se2_displacement(&twist, dt);
-        let (s, c) = truth.heading.sin_cos();
-        truth = Pose { x: truth.x + c * dx - s * dy, y: truth.y + s * dx + c * dy, heading: truth.heading + dth };
+        truth = moved(&truth, &twist, dt);
         let drop = (100..200).contains(&k);
         let m = if drop { dropped } else { l.wheel_speeds(&twist) };
         let r = if drop { dropped } else { SVector::zeros() };
@@ -234,9 +233,7 @@ fn a_missing_wheel_is_left_out_and_the_others_used() {
     let mut truth = Pose::<f64>::default();
     for k in 0..200 {
         let twist = if k < 100 { Twist::new(0.6, 0.0, 1.5) } else { Twist::new(0.2, 0.5, 0.5) };
-        let (dx, dy, dth) = se2_displacement(&twist, dt);
-        let (s, c) = truth.heading.sin_cos();
-        truth = Pose { x: truth.x + c * dx - s * dy, y: truth.y + s * dx + c * dy, heading: truth.heading + dth };
+        truth = moved(&truth, &twist, dt);
         let mut m = l.wheel_speeds(&twist);
         let mut all_gone = m;
         if k >= 100 {
