@@ -182,6 +182,8 @@ pub struct MotorMonitor<T: Real, const N: usize> {
     config: MotorMonitorConfig<T>,
     /// `C` with its rotation row times R (m/s^2 per N).
     columns: SMatrix<T, 3, N>,
+    /// `|c_k|^2` of each column of `columns`.
+    column_norms: SVector<T, N>,
     radius: T,
     /// The observer's velocity and its disturbance estimate; the filtered residual; its drift.
     velocity: Option<Vector3<T>>,
@@ -209,6 +211,7 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
         Self {
             config,
             columns,
+            column_norms: columns.map(|x| x * x).row_sum().transpose(),
             radius,
             velocity: None,
             disturbance: Vector3::zeros(),
@@ -282,26 +285,31 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
         if quiet {
             // The window holds still while a wheel slips (the model does not hold then).
             let w = dt / (c.window + dt);
-            let ga = -(self.columns * self.force[1]);
+            let filtered = &self.force[1];
+            let ga = -(self.columns * filtered);
             let now = [ga.norm_squared(), ga.dot(&change), change.norm_squared()];
             for (s, x) in self.common.iter_mut().zip(now) {
                 *s += (x - *s) * w;
             }
             let [saa, sar, srr] = self.common;
+            // Motor k's hypothesis h_k = -c_k f_k in Gram form: ga.h_k = -f_k (c_k.ga),
+            // |h_k|^2 = f_k^2 |c_k|^2, h_k.r = -f_k (c_k.r): two 3 x N products per tick, not
+            // three 3-vector dot products per motor.
+            let along_ga = self.columns.tr_mul(&ga);
+            let along_change = self.columns.tr_mul(&change);
             let [ah, hh, hr] = &mut self.own;
-            for (k, (col, f)) in self.columns.column_iter().zip(self.force[1].iter()).enumerate() {
-                let ok = healthy.get(k).copied().unwrap_or(false);
-                let h = col.map(|x| x * -*f);
-                let x = if ok { [ga.dot(&h), h.norm_squared(), h.dot(&change)] } else { [T::zero(); 3] };
-                let sums = [ah.get_mut(k), hh.get_mut(k), hr.get_mut(k)];
-                let mut own = [T::zero(); 3];
-                for ((slot, x), o) in sums.into_iter().zip(x).zip(own.iter_mut()) {
-                    if let Some(s) = slot {
-                        *s += (x - *s) * w;
-                        *o = *s;
-                    }
-                }
-                let [sah, shh, shr] = own;
+            let sums = ah.as_mut_slice().iter_mut().zip(hh.as_mut_slice().iter_mut()).zip(hr.as_mut_slice().iter_mut());
+            let inputs = healthy
+                .iter()
+                .zip(filtered.as_slice())
+                .zip(along_ga.as_slice().iter().zip(self.column_norms.as_slice()).zip(along_change.as_slice()));
+            for (k, (((ah, hh), hr), ((ok, f), ((p, n), q)))) in sums.zip(inputs).enumerate() {
+                let (ok, f) = (*ok, *f);
+                let x = if ok { [-f * *p, f * f * *n, -f * *q] } else { [T::zero(); 3] };
+                *ah += (x[0] - *ah) * w;
+                *hh += (x[1] - *hh) * w;
+                *hr += (x[2] - *hr) * w;
+                let (sah, shh, shr) = (*ah, *hh, *hr);
                 if !ok || shh <= T::zero() || srr <= T::zero() {
                     continue;
                 }
