@@ -226,7 +226,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
 /// `max_i |f_i| / limit_i`.
 #[must_use]
 pub fn peak_ratio<T: Real, const N: usize>(forces: &SVector<T, N>, limits: &SVector<T, N>) -> T {
-    forces.iter().zip(limits.iter()).fold(T::zero(), |m, (f, l)| m.max(f.abs() / *l))
+    forces.iter().zip(limits.iter()).fold(T::zero(), |m, (f, l)| real::max(m, f.abs() / *l))
 }
 
 impl<T: Real, const N: usize> Allocator<T, N> {

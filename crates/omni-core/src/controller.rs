@@ -28,7 +28,7 @@ use crate::motor::{DcMotor, VoltageModel};
 use crate::motor_monitor::{MotorMonitor, MotorMonitorConfig, MotorStatus};
 use crate::odometry::{Heading, Odometry, Pose, about_point, field_to_body};
 use crate::pid::{Pid, PidConfig, pid_fields};
-use crate::real::Real;
+use crate::real::{self, Real};
 use crate::slip::{SlipConfig, SlipMonitor, SlipStatus};
 use crate::traction::LoadTransferModel;
 
@@ -652,7 +652,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
             None => self.config.traction_limits,
         };
         let floor = self.limit_floor;
-        let traction = base.map(|l| l.max(floor) * derate).zip_map(&self.motor_limits, |l, m| l.min(m));
+        let traction = base.map(|l| real::max(l, floor) * derate).zip_map(&self.motor_limits, |l, m| real::min(l, m));
 
         // The loops give dv/dt in the body frame; the turning term omega x v is fed forward
         // for the body's mass only (the wheels need none in steady turning).

@@ -105,10 +105,10 @@ fn uniform_factor<T: Real>(change: &Vector3<T>, max_translation: T, max_rotation
     let r = change.z.abs();
     let mut k = T::one();
     if t > max_translation {
-        k = k.min(max_translation / t);
+        k = real::min(k, max_translation / t);
     }
     if r > max_rotation {
-        k = k.min(max_rotation / r);
+        k = real::min(k, max_rotation / r);
     }
     k
 }
@@ -133,12 +133,12 @@ pub fn desaturate<T: Real, const N: usize>(
         let mut k = T::one();
         for (b, a) in kept.iter().zip(scaled.iter()) {
             if *a > T::zero() {
-                k = k.min((max_wheel_speed - *b) / *a);
+                k = real::min(k, (max_wheel_speed - *b) / *a);
             } else if *a < T::zero() {
-                k = k.min((max_wheel_speed + *b) / -*a);
+                k = real::min(k, (max_wheel_speed + *b) / -*a);
             }
         }
-        k.max(T::zero())
+        real::max(k, T::zero())
     };
     let scale_all = |v: Vector3<T>| {
         let peak = (translation + rotation).amax();
@@ -205,8 +205,8 @@ impl<T: Real> TwistLimiter<T> {
         if let Some(jerk) = l.max_jerk {
             let two: T = nalgebra::convert(2.0);
             let jerk_rot = jerk * l.max_angular_acceleration / l.max_acceleration;
-            a_max = a_max.min(real::sqrt(two * jerk * real::norm(&error.xy())));
-            alpha_max = alpha_max.min(real::sqrt(two * jerk_rot * error.z.abs()));
+            a_max = real::min(a_max, real::sqrt(two * jerk * real::norm(&error.xy())));
+            alpha_max = real::min(alpha_max, real::sqrt(two * jerk_rot * error.z.abs()));
             wanted *= uniform_factor(&wanted, a_max, alpha_max);
             let change = wanted - self.acceleration;
             let k = uniform_factor(&change, jerk * dt, jerk_rot * dt);

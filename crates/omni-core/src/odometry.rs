@@ -176,7 +176,8 @@ impl<T: Real> Odometry<T> {
     /// taken from the gyro's rate instead of the wheels' (1 trusts the gyro completely, 0
     /// ignores it); values outside are clamped, NaN is taken as 0.
     pub fn new(pose: Pose<T>, gyro_weight: T) -> Self {
-        let w = if gyro_weight.is_finite() { gyro_weight.max(T::zero()).min(T::one()) } else { T::zero() };
+        let w =
+            if gyro_weight.is_finite() { real::min(real::max(gyro_weight, T::zero()), T::one()) } else { T::zero() };
         Self { position: Vector2::new(pose.x, pose.y), heading: Heading::from_angle(pose.heading), gyro_weight: w }
     }
 

@@ -13,8 +13,8 @@
 //!   scalar's own precision (`sinf` for `f32`: never a double-precision kernel on an `f32`
 //!   build), so results are bit-identical on every target.
 //!
-//! The control step ([`crate::Controller::step`]) uses only [`sqrt`]: no trigonometry runs
-//! per tick (see [`crate::odometry`]).
+//! The control step ([`crate::Controller::step`]) uses only [`sqrt`] (and [`max`] and [`min`],
+//! which are comparisons): no trigonometry runs per tick (see [`crate::odometry`]).
 
 use nalgebra::{RealField, SMatrix, SVector};
 
@@ -144,6 +144,23 @@ pub fn atan2<T: Real>(y: T, x: T) -> T {
 /// Arc cosine, rad in `[0, pi]`.
 pub fn acos<T: Real>(x: T) -> T {
     x.real_acos()
+}
+
+/// The larger of `a` and `b`; a NaN operand is ignored (IEEE 754 `maxNum`, what `f32::max`
+/// gives). `f32::max` is a call to libm's `fmaxf` on FPUs without `vmaxnm` (the Cortex-M4F's
+/// FPv4-SP), about 20 instructions; this is a compare and a select.
+#[inline]
+#[allow(clippy::eq_op)] // `a != a`: NaN (RealField has no is_nan)
+pub fn max<T: Real>(a: T, b: T) -> T {
+    if b > a || a != a { b } else { a }
+}
+
+/// The smaller of `a` and `b`; a NaN operand is ignored (IEEE 754 `minNum`, as `f32::min`).
+/// See [`max`] for why not `f32::min`.
+#[inline]
+#[allow(clippy::eq_op)] // `a != a`: NaN
+pub fn min<T: Real>(a: T, b: T) -> T {
+    if b < a || a != a { b } else { a }
 }
 
 /// Euclidean norm.

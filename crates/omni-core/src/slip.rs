@@ -204,7 +204,7 @@ impl<T: Real, const N: usize> SlipMonitor<T, N> {
         self.rms += (rms_now - self.rms) * blend;
         let r = self.residual;
         let magnitude = real::norm(&r);
-        let level = magnitude / self.rms.max(self.config.noise_floor);
+        let level = magnitude / real::max(self.rms, self.config.noise_floor);
         if level > self.config.threshold {
             self.above = self.above.saturating_add(1);
             self.below = 0;
@@ -248,7 +248,8 @@ impl<T: Real, const N: usize> SlipMonitor<T, N> {
         }
         let (best, best_share) =
             shares.iter().enumerate().fold((0, T::zero()), |acc, (k, s)| if *s > acc.1 { (k, *s) } else { acc });
-        let runner_up = shares.iter().enumerate().filter(|(k, _)| *k != best).fold(T::zero(), |m, (_, s)| m.max(*s));
+        let runner_up =
+            shares.iter().enumerate().filter(|(k, _)| *k != best).fold(T::zero(), |m, (_, s)| real::max(m, *s));
         let confident =
             best_share >= nalgebra::convert(ISOLATION_SHARE) && runner_up <= nalgebra::convert(AMBIGUITY_SHARE);
         (confident && finite(best_share, "share").is_ok()).then_some(best)

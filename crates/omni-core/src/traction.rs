@@ -73,7 +73,7 @@ pub fn normal_loads_with<T: Real, const N: usize>(
             *keep = *keep && *n >= T::zero();
         }
         loads = solve(&on_floor).unwrap_or_else(SVector::zeros);
-        loads.iter_mut().for_each(|n| *n = n.max(T::zero()));
+        loads.iter_mut().for_each(|n| *n = real::max(*n, T::zero()));
     }
     Ok(loads)
 }

@@ -325,3 +325,34 @@ effective_motor_properties! {
     effective_motors_n5: 5;
     effective_motors_n6: 6;
 }
+
+/// Any f32 including NaN, the infinities, both zeros and subnormals (from its bits).
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        any::<u32>().prop_map(f32::from_bits),
+        prop::sample::select(vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, 1.0, -1.0]),
+    ]
+}
+
+/// Equal as `core` defines max and min: the same bits, except that a zero may come back with
+/// either sign when both operands are zeros (IEEE 754 maxNum leaves that open).
+fn same_extremum(ours: f64, core: f64) -> bool {
+    ours.to_bits() == core.to_bits() || (ours == 0.0 && core == 0.0) || (ours.is_nan() && core.is_nan())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(4096))]
+    /// `real::max` and `real::min` (a compare and a select, used per tick) are core's
+    /// `f32::max`/`f64::max` and `min` for every input, NaN included: a NaN operand is ignored.
+    #[test]
+    fn real_max_and_min_are_cores(a in any_f32(), b in any_f32(), wide in any::<(u64, u64)>()) {
+        let ok32 = |ours: f32, core: f32| same_extremum(f64::from(ours), f64::from(core));
+        prop_assert!(ok32(omni_core::real::max(a, b), a.max(b)), "max({a}, {b})");
+        prop_assert!(ok32(omni_core::real::min(a, b), a.min(b)), "min({a}, {b})");
+        let (x, y) = (f64::from_bits(wide.0), f64::from_bits(wide.1));
+        for (x, y) in [(x, y), (x, f64::NAN), (f64::NAN, y), (f64::from(a), f64::from(b))] {
+            prop_assert!(same_extremum(omni_core::real::max(x, y), x.max(y)), "max({x}, {y})");
+            prop_assert!(same_extremum(omni_core::real::min(x, y), x.min(y)), "min({x}, {y})");
+        }
+    }
+}
