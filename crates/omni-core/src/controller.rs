@@ -733,7 +733,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
                 *d = volts / m.supply;
             }
         }
-        let finite_out = forces.iter().chain(voltages.iter()).all(|x| x.is_finite());
+        let finite_out = real::all_finite(forces.iter().chain(voltages.iter()));
         if !finite_out {
             return self.safe_output(faults | Faults::NON_FINITE_OUTPUT);
         }

@@ -163,6 +163,15 @@ pub fn min<T: Real>(a: T, b: T) -> T {
     if b < a || a != a { b } else { a }
 }
 
+/// Whether every value is finite, in one pass without early exit: `x - x` is 0 for a finite
+/// `x` and NaN for an infinity or a NaN, and the sum of those is 0 exactly when all are
+/// finite (two instructions per value, against a compare and a branch for `is_finite`).
+#[inline]
+#[allow(clippy::eq_op)] // `x - x`: 0 or NaN
+pub fn all_finite<'a, T: Real>(values: impl IntoIterator<Item = &'a T>) -> bool {
+    values.into_iter().fold(T::zero(), |acc, x| acc + (*x - *x)) == T::zero()
+}
+
 /// Euclidean norm.
 #[inline]
 pub fn norm<T: Real, const K: usize>(v: &SVector<T, K>) -> T {

@@ -356,3 +356,16 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2048))]
+    /// `real::all_finite` (a sum of `x - x`, no early exit) agrees with `is_finite` on every
+    /// value, for any mix of finite numbers (the largest included), infinities and NaNs.
+    #[test]
+    fn all_finite_is_every_is_finite(values in prop::collection::vec(any_f32(), 0..9)) {
+        let want = values.iter().all(|x| x.is_finite());
+        prop_assert_eq!(omni_core::real::all_finite(values.iter()), want);
+        let wide: Vec<f64> = values.iter().map(|x| f64::from(*x) * 1e300).collect();
+        prop_assert_eq!(omni_core::real::all_finite(wide.iter()), wide.iter().all(|x| x.is_finite()));
+    }
+}
