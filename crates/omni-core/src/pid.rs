@@ -151,12 +151,14 @@ impl<T: Real, const K: usize> Pid<T, K> {
     /// a non-finite input gives zero and leaves the state as it was.
     pub fn update(&mut self, setpoint: &SVector<T, K>, measurement: &SVector<T, K>, dt: T) -> SVector<T, K> {
         let c = self.config;
-        let all_finite = |v: &SVector<T, K>| v.iter().all(|x| x.is_finite());
+        let all_finite = |v: &SVector<T, K>| real::all_finite(v.iter());
         if !(all_finite(setpoint) && all_finite(measurement) && dt.is_finite() && dt > T::zero()) {
             return SVector::zeros();
         }
         let error = setpoint - measurement;
-        if let Some(last) = self.last_measurement {
+        // Without a derivative gain the filter's state is never read (a PI loop, the
+        // default): skip it.
+        if let Some(last) = self.last_measurement.filter(|_| c.kd != T::zero()) {
             let raw = (last - measurement) / dt;
             let blend = dt / (c.derivative_filter + dt);
             self.derivative += (raw - self.derivative) * blend;
