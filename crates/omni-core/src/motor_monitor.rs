@@ -297,6 +297,8 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
             // three 3-vector dot products per motor.
             let along_ga = self.columns.tr_mul(&ga);
             let along_change = self.columns.tr_mul(&change);
+            // The best suspect so far (a flag and a triple: an Option's test costs more per motor).
+            let (mut found, mut best) = (false, (0, T::zero(), T::zero()));
             let [ah, hh, hr] = &mut self.own;
             let sums = ah.as_mut_slice().iter_mut().zip(hh.as_mut_slice().iter_mut()).zip(hr.as_mut_slice().iter_mut());
             let inputs = healthy
@@ -337,10 +339,11 @@ impl<T: Real, const N: usize> MotorMonitor<T, N> {
                 // whole (then its model-wide coefficient would be large).
                 let share = (gain * sar + deficit * shr) / srr;
                 let own = gain.abs() <= c.max_model_error;
-                if own && suspect.is_none_or(|(_, s, _)| share > s) {
-                    suspect = Some((k, share, deficit));
+                if own && (!found || share > best.1) {
+                    (found, best) = (true, (k, share, deficit));
                 }
             }
+            suspect = found.then_some(best);
             // The suspect's evidence, judged once (the counters of the others reset).
             let evident = suspect.and_then(|(j, share, deficit)| {
                 let signal2 = self.own[1].get(j).copied().unwrap_or_else(T::zero);
