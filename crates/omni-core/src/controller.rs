@@ -399,6 +399,9 @@ pub struct Controller<T: Real, const N: usize> {
     motor_limits: SVector<T, N>,
     /// The least traction limit a wheel keeps (a tenth of the mean configured one).
     limit_floor: T,
+    /// The wheel limits from the configured traction limits (no load transfer): gripping,
+    /// and derated while slipping.
+    fixed_limits: (SVector<T, N>, SVector<T, N>),
     /// Each drive's voltage equation.
     voltage: [VoltageModel<T>; N],
     /// The load transfer, prepared.
@@ -449,6 +452,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
         };
         let factor: T = nalgebra::convert(IMPLAUSIBLE_COMMAND_FACTOR);
         let speed = config.limits.max_wheel_speed * factor;
+        let motor_limits = SVector::from_fn(|k, _| config.motors.get(k).map_or(T::zero(), |m| m.force_limit()));
+        let limit_floor = config.traction_limits.mean() * nalgebra::convert::<f64, T>(0.1);
         Ok(Self {
             allocator: Allocator::new(&robot),
             slip: SlipMonitor::new(layout, config.slip),
@@ -464,8 +469,12 @@ impl<T: Real, const N: usize> Controller<T, N> {
             rotation_out: T::zero(),
             estimate: Twist::zero(),
             last_acceleration: Acceleration::zero(),
-            motor_limits: SVector::from_fn(|k, _| config.motors.get(k).map_or(T::zero(), |m| m.force_limit())),
-            limit_floor: config.traction_limits.mean() * nalgebra::convert::<f64, T>(0.1),
+            motor_limits,
+            limit_floor,
+            fixed_limits: (
+                wheel_limits(&config.traction_limits, limit_floor, T::one(), &motor_limits),
+                wheel_limits(&config.traction_limits, limit_floor, config.slip.traction_derate, &motor_limits),
+            ),
             voltage: config.motors.map(|m| m.voltage_model()),
             load_model,
             command_bounds: (speed, speed / layout.radius(), layout.radius() * factor),
@@ -647,12 +656,17 @@ impl<T: Real, const N: usize> Controller<T, N> {
         // slipping, and the current limits. A lifted wheel keeps a tenth of the mean
         // configured limit, so that the allocation steers around it instead of dividing by zero.
         let derate = if slip.slipping { self.config.slip.traction_derate } else { T::one() };
-        let base = match &self.load_model {
-            Some(model) => model.limits(layout, &self.last_acceleration),
-            None => self.config.traction_limits,
+        let traction = match &self.load_model {
+            Some(model) => wheel_limits(
+                &model.limits(layout, &self.last_acceleration),
+                self.limit_floor,
+                derate,
+                &self.motor_limits,
+            ),
+            // The configured limits do not change: both cases were worked out in `new`.
+            None if slip.slipping => self.fixed_limits.1,
+            None => self.fixed_limits.0,
         };
-        let floor = self.limit_floor;
-        let traction = base.map(|l| real::max(l, floor) * derate).zip_map(&self.motor_limits, |l, m| real::min(l, m));
 
         // The loops give dv/dt in the body frame; the turning term omega x v is fed forward
         // for the body's mass only (the wheels need none in steady turning).
@@ -801,4 +815,15 @@ impl<T: Real, const N: usize> Controller<T, N> {
         self.applied = None;
         Output { forces: SVector::zeros(), voltages: SVector::zeros(), duty: SVector::zeros(), brake: true, status }
     }
+}
+
+/// Each wheel's force limit, N: its traction limit `base` (at least `floor`) times `derate`,
+/// and at most what its motor's current limit allows.
+fn wheel_limits<T: Real, const N: usize>(
+    base: &SVector<T, N>,
+    floor: T,
+    derate: T,
+    motor_limits: &SVector<T, N>,
+) -> SVector<T, N> {
+    base.map(|l| real::max(l, floor) * derate).zip_map(motor_limits, |l, m| real::min(l, m))
 }
