@@ -670,6 +670,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
 
         // The loops give dv/dt in the body frame; the turning term omega x v is fed forward
         // for the body's mass only (the wheels need none in steady turning).
+        // (`Robot::acceleration_for`, its turning term worked out once for the monitor too.)
+        let turning = self.robot.turning_acceleration(&estimate);
         let (forces, acceleration_scale) = match self.config.mode {
             ControlMode::Decoupled => {
                 if self.tick.is_multiple_of(u32::from(self.config.translation_every)) {
@@ -689,7 +691,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
                     feedforward.ay + self.translation_out.y,
                     feedforward.omega_dot + self.rotation_out,
                 );
-                let wanted = self.robot.acceleration_for(&dv_dt, &estimate);
+                let wanted = Acceleration::from_vector(&(dv_dt.to_vector() + turning));
                 let a = self.allocator.allocate(&wanted, &traction, self.config.allocation);
                 // The centre of mass's inertial acceleration: what the allocated forces give
                 // the body, dv/dt scaled plus omega x v (for the load transfer next tick).
@@ -702,8 +704,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
             ControlMode::PerWheel => {
                 let setpoints = layout.wheel_speeds(&reference);
                 let consistent = layout.wheel_speeds(&estimate);
-                let ff = self.allocator.allocation_matrix()
-                    * self.robot.acceleration_for(&feedforward, &estimate).to_vector();
+                let ff = self.allocator.allocation_matrix() * (feedforward.to_vector() + turning);
                 let mut f = SVector::<T, N>::zeros();
                 for ((((fi, pid), sp), pv), (ffi, ok)) in f
                     .iter_mut()
@@ -769,8 +770,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
                     *e = volts / m.force_gain - *b;
                 }
             }
-            let turn = nalgebra::Vector3::new(-estimate.omega * estimate.vy, estimate.omega * estimate.vx, T::zero());
-            let dv_dt = self.robot.force_coupling() * expected - self.robot.turning_coupling() * turn;
+            let dv_dt = self.robot.force_coupling() * expected - turning;
             let quiet = !faults.contains(Faults::COMMAND_TIMEOUT);
             self.applied = Some(Applied { dv_dt, forces: expected, emf, quiet });
         }

@@ -1,6 +1,6 @@
 //! Rigid-body dynamics of the robot: the force coupling matrix `C` and its pseudoinverse.
 
-use nalgebra::{Matrix3, SMatrix, SVector};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::error::{Error, finite, in_range, positive};
 use crate::layout::Layout;
@@ -161,8 +161,16 @@ impl<T: Real, const N: usize> Robot<T, N> {
     /// [`Self::turning_coupling`] times `omega x v = (-omega vy, omega vx, 0)`.
     #[must_use]
     pub fn acceleration_for(&self, dv_dt: &Acceleration<T>, twist: &crate::motion::Twist<T>) -> Acceleration<T> {
-        let turn = nalgebra::Vector3::new(-twist.omega * twist.vy, twist.omega * twist.vx, T::zero());
-        Acceleration::from_vector(&(dv_dt.to_vector() + self.turning * turn))
+        Acceleration::from_vector(&(dv_dt.to_vector() + self.turning_acceleration(twist)))
+    }
+
+    /// [`Self::turning_coupling`] times `omega x v = (-omega vy, omega vx, 0)` for the body
+    /// twist `twist`: what steady turning adds to the acceleration in the terms of `C`
+    /// (m/s^2, rad/s^2). The third component of `omega x v` is zero, so two columns suffice.
+    #[must_use]
+    pub fn turning_acceleration(&self, twist: &crate::motion::Twist<T>) -> Vector3<T> {
+        let turn = nalgebra::Vector2::new(-twist.omega * twist.vy, twist.omega * twist.vx);
+        self.turning.fixed_columns::<2>(0) * turn
     }
 
     /// Each wheel's inertia seen at its rim, kg (0 unless [`Self::with_wheel_mass`]).
