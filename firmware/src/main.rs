@@ -115,6 +115,9 @@ struct Timed {
     frame: Frame,
     /// Motor 1 failed from the start.
     failed_motor: bool,
+    /// Issue 8's budget, instructions per step: the largest mean, or the largest maximum,
+    /// this configuration may take (the program fails above it).
+    budget: Option<Budget>,
 }
 
 const DEFAULT: Timed = Timed {
@@ -124,7 +127,14 @@ const DEFAULT: Timed = Timed {
     load_transfer: false,
     frame: Frame::Body,
     failed_motor: false,
+    budget: None,
 };
+
+#[derive(Clone, Copy)]
+enum Budget {
+    Mean(u32),
+    Max(u32),
+}
 
 /// What one timed loop measured.
 struct Timing {
@@ -268,7 +278,7 @@ fn main() -> ! {
             core::mem::size_of::<Controller<f32, 4>>()
         );
         let timed = [
-            Timed { name: "decoupled, least energy", ..DEFAULT },
+            Timed { name: "decoupled, least energy", budget: Some(Budget::Mean(2_000)), ..DEFAULT },
             Timed { name: "decoupled, least peak", allocation: AllocationMode::LeastPeak, ..DEFAULT },
             Timed { name: "per-wheel PIDs", mode: ControlMode::PerWheel, ..DEFAULT },
             Timed { name: "load transfer", load_transfer: true, ..DEFAULT },
@@ -277,19 +287,33 @@ fn main() -> ! {
                 allocation: AllocationMode::LeastPeak,
                 load_transfer: true,
                 frame: Frame::Field,
+                budget: Some(Budget::Max(5_000)),
                 ..DEFAULT
             },
             Timed { name: "motor 1 failed", failed_motor: true, ..DEFAULT },
         ];
         for t in &timed {
             match control_loop(t) {
-                Ok(m) => hprintln!(
-                    "control step (f32, N = 4, {}): {} instructions per step (mean), max {}, stack {} bytes",
-                    t.name,
-                    ((m.mean - overhead) * per_tick) as u32,
-                    ((m.max as f32 - overhead) * per_tick) as u32,
-                    m.stack
-                ),
+                Ok(m) => {
+                    let mean = ((m.mean - overhead) * per_tick) as u32;
+                    let max = ((m.max as f32 - overhead) * per_tick) as u32;
+                    hprintln!(
+                        "control step (f32, N = 4, {}): {} instructions per step (mean), max {}, stack {} bytes",
+                        t.name,
+                        mean,
+                        max,
+                        m.stack
+                    );
+                    let over = match t.budget {
+                        Some(Budget::Mean(b)) => (mean > b).then_some(("mean", b)),
+                        Some(Budget::Max(b)) => (max > b).then_some(("max", b)),
+                        None => None,
+                    };
+                    if let Some((what, b)) = over {
+                        hprintln!("  FAIL control step ({}): {} above its budget of {} instructions", t.name, what, b);
+                        failures += 1;
+                    }
+                }
                 Err(e) => {
                     hprintln!("  FAIL control loop ({}): {}", t.name, e);
                     failures += 1;
