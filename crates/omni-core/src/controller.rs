@@ -728,12 +728,17 @@ impl<T: Real, const N: usize> Controller<T, N> {
             faults |= Faults::DEGRADED;
         }
 
-        // Back-EMF feedforward at the measured speed, then the hardware edge.
+        // Back-EMF feedforward at the measured speed, then the hardware edge. For the motor
+        // monitor, in the same pass: the force these voltages give at the measured speeds (the
+        // motor model) and the part of it the back-EMF takes away.
         let mut voltages = SVector::<T, N>::zeros();
         let mut duty = SVector::<T, N>::zeros();
-        for ((((v, d), m), (f, s)), ok) in voltages
+        let mut expected = SVector::<T, N>::zeros();
+        let mut emf = SVector::<T, N>::zeros();
+        for (((((v, d), (e, b)), m), (f, s)), ok) in voltages
             .iter_mut()
             .zip(duty.iter_mut())
+            .zip(expected.iter_mut().zip(emf.iter_mut()))
             .zip(self.voltage.iter())
             .zip(forces.iter().zip(measurements.wheel_speeds.iter()))
             .zip(self.allocator.healthy())
@@ -743,6 +748,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
                 if saturated {
                     faults |= Faults::VOLTAGE_SATURATED;
                 }
+                *b = m.speed_gain * *s / m.force_gain;
+                *e = volts / m.force_gain - *b;
                 let volts = if m.inverted { -volts } else { volts };
                 *v = volts;
                 *d = volts / m.supply;
@@ -753,23 +760,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
             return self.safe_output(faults | Faults::NON_FINITE_OUTPUT);
         }
         if self.monitor.is_some() {
-            // The forces these voltages give at the measured speeds (the motor model), and the
-            // acceleration of the body-frame twist they should cause.
-            let mut expected = SVector::<T, N>::zeros();
-            let mut emf = SVector::<T, N>::zeros();
-            for ((((e, b), m), (v, s)), ok) in expected
-                .iter_mut()
-                .zip(emf.iter_mut())
-                .zip(self.voltage.iter())
-                .zip(voltages.iter().zip(measurements.wheel_speeds.iter()))
-                .zip(self.allocator.healthy())
-            {
-                if *ok {
-                    let volts = if m.inverted { -*v } else { *v };
-                    *b = m.speed_gain * *s / m.force_gain;
-                    *e = volts / m.force_gain - *b;
-                }
-            }
+            // The acceleration of the body-frame twist the expected forces should cause.
             let dv_dt = self.robot.force_coupling() * expected - turning;
             let quiet = !faults.contains(Faults::COMMAND_TIMEOUT);
             self.applied = Some(Applied { dv_dt, forces: expected, emf, quiet });
