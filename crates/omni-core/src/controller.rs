@@ -553,7 +553,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
         let p = &self.config.plausibility;
         dt > T::zero()
             && dt <= p.max_dt
-            && m.wheel_speeds.iter().all(|s| s.abs() <= p.max_wheel_speed)
+            // Every wheel, without a branch per wheel (NaN compares false).
+            && m.wheel_speeds.iter().fold(true, |ok, s| ok & (s.abs() <= p.max_wheel_speed))
             && m.gyro_rate.is_none_or(|g| g.abs() <= p.max_gyro_rate)
     }
 
