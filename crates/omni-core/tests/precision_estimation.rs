@@ -85,14 +85,33 @@ struct Pair {
     b: PoseEstimator<f64, 4>,
 }
 
+/// Whether the estimators' covariance matching (the fix gate) is on.
+#[derive(Clone, Copy, PartialEq)]
+enum Gate {
+    /// The default gate (9.21).
+    On,
+    /// No fix ever inflates the covariance.
+    Off,
+}
+
+/// The default configuration, with the fix gate on or off.
+fn estimator_config<T: omni_core::Real>(gate: Gate) -> EstimatorConfig<T> {
+    let c = EstimatorConfig::default();
+    if gate == Gate::On { c } else { EstimatorConfig { fix_gate: nalgebra::convert(1e30), ..c } }
+}
+
 impl Pair {
     fn new(start: &Pose<f64>) -> Self {
+        Self::with_gate(start, Gate::On)
+    }
+
+    fn with_gate(start: &Pose<f64>, gate: Gate) -> Self {
         let (l32, l64) = paper_layouts();
         let s = pose32(start);
         let std = 0.01f32;
         Self {
-            a: PoseEstimator::new(&l32, EstimatorConfig::default(), s, std, std).unwrap(),
-            b: PoseEstimator::new(&l64, EstimatorConfig::default(), pose64(&s), w64(std), w64(std)).unwrap(),
+            a: PoseEstimator::new(&l32, estimator_config(gate), s, std, std).unwrap(),
+            b: PoseEstimator::new(&l64, estimator_config(gate), pose64(&s), w64(std), w64(std)).unwrap(),
         }
     }
 
@@ -183,9 +202,9 @@ fn max_into(worst: &mut Worst, e: [f64; 6], cov: f64) {
 /// preset's 1.15e-5 m of rim per count: 0.0115 m/s steps at 1 kHz), a gyro with a constant
 /// bias (0.5 deg/s scale) and white noise (0.1 deg/s), pose fixes of the truth with 2 mm and
 /// 0.01 rad noise every 17 ticks (60 Hz) fused `latency` ticks late.
-fn noisy_run(path: &Smooth, start: &Pose<f64>, ticks: usize, latency: usize, seed: u64) -> Worst {
+fn noisy_run(path: &Smooth, start: &Pose<f64>, ticks: usize, latency: usize, seed: u64, gate: Gate) -> Worst {
     let (_, l64) = paper_layouts();
-    let mut pair = Pair::new(start);
+    let mut pair = Pair::with_gate(start, gate);
     let mut rng = Pcg64::seed_from_u64(seed);
     let n01 = Normal::new(0.0, 1.0).unwrap();
     let count = std::f64::consts::TAU * WHEEL_RADIUS / (ENCODER_TICKS_PER_MOTOR_REV * GEAR_RATIO);
@@ -237,10 +256,20 @@ fn noisy_run(path: &Smooth, start: &Pose<f64>, ticks: usize, latency: usize, see
 /// tick over the same 1000-tick memory is `4e-4`. Measured (the proptest's cases of 3 s and
 /// the 60 s run below): worst 9.5e-6 m and 8.8e-6 rad (the position and heading roundings
 /// largely cancel), 3.0e-4 relative in the variances.
-fn assert_follows(worst: &Worst, what: &str) {
+///
+/// The variance bound is a bound on rounding, so it is asserted with the fix gate off
+/// (`gate`): covariance matching is a threshold on each fix's normalised innovation, and when
+/// that lands within rounding of the gate (9.21) one filter inflates its covariance and the
+/// other does not. Their variances then differ by the inflation, decaying over the filter's
+/// memory: 1.6e-3 relative in the case proptest found (kept in
+/// `precision_estimation.proptest-regressions`; 7.2e-6 with the gate off), while the pose
+/// bounds held. The pose bounds are asserted with the gate on too.
+fn assert_follows(worst: &Worst, what: &str, gate: Gate) {
     assert!(worst[0] <= 1e-4, "{what}: f32 position {:.3e} m from f64", worst[0]);
     assert!(worst[1] <= 3e-4, "{what}: f32 heading {:.3e} rad from f64", worst[1]);
-    assert!(worst[6] <= 1e-3, "{what}: f32 pose variance {:.3e} (relative) from f64", worst[6]);
+    if gate == Gate::Off {
+        assert!(worst[6] <= 1e-3, "{what}: f32 pose variance {:.3e} (relative) from f64", worst[6]);
+    }
 }
 
 proptest! {
@@ -253,8 +282,10 @@ proptest! {
         seed in any::<u64>(),
     ) {
         let start = Pose { x: start.0, y: start.1, heading: start.2 };
-        let worst = noisy_run(&path, &start, 3000, latency, seed);
-        assert_follows(&worst, &format!("{path:?} from {start:?}"));
+        for gate in [Gate::On, Gate::Off] {
+            let worst = noisy_run(&path, &start, 3000, latency, seed, gate);
+            assert_follows(&worst, &format!("{path:?} from {start:?}"), gate);
+        }
     }
 }
 
@@ -269,9 +300,11 @@ fn over_a_minute_with_fixes_the_f32_estimator_does_not_drift() {
         frequency: [0.11, 0.07, 0.23],
         phase: [0.0, 1.0, 2.0],
     };
-    let worst = noisy_run(&path, &Pose { x: 4.0, y: -2.5, heading: 3.1 }, 60_000, 30, 42);
-    eprintln!("60 s with fixes: f32 from f64 {:.2e} m, {:.2e} rad, variance {:.2e}", worst[0], worst[1], worst[6]);
-    assert_follows(&worst, "60 s");
+    for gate in [Gate::On, Gate::Off] {
+        let worst = noisy_run(&path, &Pose { x: 4.0, y: -2.5, heading: 3.1 }, 60_000, 30, 42, gate);
+        eprintln!("60 s with fixes: f32 from f64 {:.2e} m, {:.2e} rad, variance {:.2e}", worst[0], worst[1], worst[6]);
+        assert_follows(&worst, "60 s", gate);
+    }
 }
 
 /// Dead reckoning against the closed-form path of a constant twist, noise-free samples (the
