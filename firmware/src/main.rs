@@ -199,7 +199,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     let dt = 0.001f32;
     let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut total, mut max, mut stack): (u32, u32, u32) = (0, 0, 0);
-    let steps = 3000;
+    let steps = profile_steps().unwrap_or(3000);
     for k in 0..steps {
         let (s, c) = (libm_sin(heading), libm_cos(heading));
         let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
@@ -245,7 +245,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
     let err = (body.to_vector() - command.to_vector()).norm();
     hprintln!("control loop ({}): twist after 3 s ({} {} {}), error {}", t.name, body.vx, body.vy, body.omega, err);
-    if err > 0.02 {
+    if err > 0.02 && profile_steps().is_none() {
         return Err("the twist did not converge to the command");
     }
     Ok(Timing { mean: total as f32 / steps as f32, max, stack })
@@ -259,9 +259,20 @@ fn libm_cos(x: f32) -> f32 {
     <f32 as omni_core::nalgebra::ComplexField>::cos(x)
 }
 
+/// Steps of the default loop to run alone, set at build time by `scripts/profile-m4f` for an
+/// execution trace (the other configurations and checks are skipped); `None` normally.
+fn profile_steps() -> Option<u32> {
+    option_env!("OMNI_PROFILE_STEPS").and_then(|s| s.parse().ok())
+}
+
 #[entry]
 fn main() -> ! {
     hprintln!("omni-core on Cortex-M4F (qemu mps2-an386): symmetric robot, phi = 30 deg, R = 0.08 m");
+    if let Some(steps) = profile_steps() {
+        let ok = control_loop(&Timed { name: "default, for a trace", ..DEFAULT }).is_ok();
+        hprintln!("profile build: {} steps of the default loop", steps);
+        debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+    }
     let mut failures = check::<f32>("f32", 1e-5) + check::<f64>("f64", 1e-12);
     if let Some(mut p) = cortex_m::Peripherals::take() {
         p.SYST.set_clock_source(SystClkSource::Core);
