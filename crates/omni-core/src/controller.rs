@@ -671,7 +671,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
 
         // The loops give dv/dt in the body frame; the turning term omega x v is fed forward
         // for the body's mass only (the wheels need none in steady turning).
-        // (`Robot::acceleration_for`, its turning term worked out once for the monitor too.)
+        // `turning` is that term of `Robot::acceleration_for`, worked out once for the
+        // allocation and the motor monitor.
         let turning = self.robot.turning_acceleration(&estimate);
         let (forces, acceleration_scale) = match self.config.mode {
             ControlMode::Decoupled => {
