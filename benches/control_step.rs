@@ -186,8 +186,9 @@ fn control_step(c: &mut Criterion) {
         b.iter(|| k.naive(black_box(&m), black_box(&reference)))
     });
     type Edit = fn(&mut ControllerConfig<f32, 4>);
-    let configurations: [(&str, Edit); 5] = [
+    let configurations: [(&str, Edit); 6] = [
         ("decoupled, least energy (default)", |_| {}),
+        ("the default without the motor monitor (what it costs)", |c| c.motor_monitor = None),
         ("decoupled, least peak", |c| c.allocation = AllocationMode::LeastPeak),
         ("per-wheel PIDs", |c| c.mode = ControlMode::PerWheel),
         ("load transfer", |c| c.load_transfer = Some(LoadTransfer { mu: MU as f32, com_height: COM_HEIGHT as f32 })),

@@ -115,6 +115,8 @@ struct Timed {
     frame: Frame,
     /// Motor 1 failed from the start.
     failed_motor: bool,
+    /// Without the motor monitor (to show what it costs).
+    no_monitor: bool,
     /// Issue 8's budget, instructions per step: the largest mean, or the largest maximum,
     /// this configuration may take (the program fails above it).
     budget: Option<Budget>,
@@ -127,6 +129,7 @@ const DEFAULT: Timed = Timed {
     load_transfer: false,
     frame: Frame::Body,
     failed_motor: false,
+    no_monitor: false,
     budget: None,
 };
 
@@ -187,6 +190,9 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     config.allocation = t.allocation;
     if t.load_transfer {
         config.load_transfer = Some(LoadTransfer { mu: PRESET_MU as f32, com_height: COM_HEIGHT as f32 });
+    }
+    if t.no_monitor {
+        config.motor_monitor = None;
     }
     let mut controller = Controller::new(robot.clone(), config).map_err(|_| "controller")?;
     if t.failed_motor && !controller.set_healthy([true, false, true, true]) {
@@ -302,6 +308,7 @@ fn main() -> ! {
                 ..DEFAULT
             },
             Timed { name: "motor 1 failed", failed_motor: true, ..DEFAULT },
+            Timed { name: "the default without the motor monitor", no_monitor: true, ..DEFAULT },
         ];
         for t in &timed {
             match control_loop(t) {
