@@ -117,6 +117,10 @@ struct Timed {
     failed_motor: bool,
     /// Without the motor monitor (to show what it costs).
     no_monitor: bool,
+    /// Hard commands instead of the one gentle command: see `HARD_COMMANDS`.
+    hard: bool,
+    /// Motor 1 stops pushing in the plant at 0.8 s, undeclared: the motor monitor must find it.
+    motor_dies: bool,
     /// Issue 8's budget, instructions per step: the largest mean, or the largest maximum,
     /// this configuration may take (the program fails above it).
     budget: Option<Budget>,
@@ -130,6 +134,8 @@ const DEFAULT: Timed = Timed {
     frame: Frame::Body,
     failed_motor: false,
     no_monitor: false,
+    hard: false,
+    motor_dies: false,
     budget: None,
 };
 
@@ -139,11 +145,25 @@ enum Budget {
     Max(u32),
 }
 
+/// The hard commands, 0.5 s each (body frame, or turned into the field frame like the gentle
+/// one), then the gentle one for the last 0.5 s: beyond the robot's speed and turn limits
+/// (desaturated), reversals and fast turns that keep the least-peak allocation and the limits
+/// at work.
+const HARD_COMMANDS: [Twist<f32>; 5] = [
+    Twist { vx: 2.5, vy: -1.0, omega: 6.0 },
+    Twist { vx: -2.0, vy: 2.0, omega: -8.0 },
+    Twist { vx: 0.0, vy: 3.0, omega: 0.5 },
+    Twist { vx: 1.0, vy: 1.0, omega: -10.0 },
+    Twist { vx: -3.0, vy: 0.0, omega: 3.0 },
+];
+
 /// What one timed loop measured.
 struct Timing {
-    /// SysTick ticks per step: mean and maximum.
+    /// SysTick ticks per step: mean and maximum (the maximum without the step that declared
+    /// a motor failed, which is `declaring`).
     mean: f32,
     max: u32,
+    declaring: Option<u32>,
     /// Bytes of stack the deepest painted step used.
     stack: u32,
 }
@@ -201,12 +221,17 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     // Within reach of every configuration timed, the failed motor's included (the
     // centripetal force of 1 m/s at 2 rad/s saturates the traction of the unloaded wheels
     // once the load transfer is modelled).
-    let command = Twist::new(0.5f32, 0.25, 1.0);
+    let gentle = Twist::new(0.5f32, 0.25, 1.0);
+    let mut command = gentle;
     let dt = 0.001f32;
     let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut total, mut max, mut stack): (u32, u32, u32) = (0, 0, 0);
+    let mut declaring = None;
     let steps = profile_steps().unwrap_or(3000);
     for k in 0..steps {
+        if t.hard && k % 500 == 0 {
+            command = HARD_COMMANDS.get((k / 500) as usize).copied().unwrap_or(gentle);
+        }
         let (s, c) = (libm_sin(heading), libm_cos(heading));
         let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
         let m = Measurements { wheel_speeds: robot.layout().wheel_speeds(&body), gyro_rate: None };
@@ -235,13 +260,21 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
             stack = stack.max(sp.saturating_sub(deepest_write(top)) as u32);
         }
         total += ticks;
-        max = max.max(ticks);
         let out = core::hint::black_box(out);
+        if out.status.faults.contains(Faults::MOTOR_FAILED) {
+            declaring = Some(ticks);
+        } else {
+            max = max.max(ticks);
+        }
         let bad = Faults::INVALID_SAMPLE | Faults::NON_FINITE_OUTPUT | Faults::COMMAND_TIMEOUT;
         if out.brake || out.status.faults.bits() & bad.bits() != 0 {
             return Err("unexpected fault");
         }
-        let a = robot.accelerations(&out.forces);
+        let mut pushed = out.forces;
+        if t.motor_dies && k >= 800 {
+            pushed[1] = 0.0;
+        }
+        let a = robot.accelerations(&pushed);
         vx += (c * a.ax - s * a.ay) * dt;
         vy += (s * a.ax + c * a.ay) * dt;
         omega += a.omega_dot * dt;
@@ -251,10 +284,11 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     let body = Twist::new(c * vx + s * vy, -s * vx + c * vy, omega);
     let err = (body.to_vector() - command.to_vector()).norm();
     hprintln!("control loop ({}): twist after 3 s ({} {} {}), error {}", t.name, body.vx, body.vy, body.omega, err);
-    if err > 0.02 && profile_steps().is_none() {
+    // (After hard commands the last, gentle one may not be reached in its 0.5 s.)
+    if err > 0.02 && profile_steps().is_none() && !t.hard {
         return Err("the twist did not converge to the command");
     }
-    Ok(Timing { mean: total as f32 / steps as f32, max, stack })
+    Ok(Timing { mean: total as f32 / steps as f32, max, declaring, stack })
 }
 
 fn libm_sin(x: f32) -> f32 {
@@ -309,22 +343,38 @@ fn main() -> ! {
             },
             Timed { name: "motor 1 failed", failed_motor: true, ..DEFAULT },
             Timed { name: "the default without the motor monitor", no_monitor: true, ..DEFAULT },
+            Timed { name: "decoupled, least energy, hard commands", hard: true, ..DEFAULT },
+            Timed {
+                name: "least peak, load transfer, field frame, hard commands",
+                allocation: AllocationMode::LeastPeak,
+                load_transfer: true,
+                frame: Frame::Field,
+                hard: true,
+                ..DEFAULT
+            },
+            Timed { name: "decoupled, least energy, motor 1 dies at 0.8 s", motor_dies: true, ..DEFAULT },
         ];
         for t in &timed {
             match control_loop(t) {
                 Ok(m) => {
-                    let mean = ((m.mean - overhead) * per_tick) as u32;
-                    let max = ((m.max as f32 - overhead) * per_tick) as u32;
+                    let mean = (m.mean - overhead) * per_tick;
+                    let max = (m.max as f32 - overhead) * per_tick;
                     hprintln!(
                         "control step (f32, N = 4, {}): {} instructions per step (mean), max {}, stack {} bytes",
                         t.name,
-                        mean,
-                        max,
+                        mean as u32,
+                        max as u32,
                         m.stack
                     );
+                    if let Some(d) = m.declaring {
+                        hprintln!(
+                            "  the step that declared the motor failed (and rebuilt the allocation): {} instructions",
+                            ((d as f32 - overhead) * per_tick) as u32
+                        );
+                    }
                     let over = match t.budget {
-                        Some(Budget::Mean(b)) => (mean > b).then_some(("mean", b)),
-                        Some(Budget::Max(b)) => (max > b).then_some(("max", b)),
+                        Some(Budget::Mean(b)) => (mean > b as f32).then_some(("mean", b)),
+                        Some(Budget::Max(b)) => (max > b as f32).then_some(("max", b)),
                         None => None,
                     };
                     if let Some((what, b)) = over {

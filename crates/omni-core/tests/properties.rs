@@ -191,6 +191,18 @@ fn check_dynamics<T: Real, const N: usize>(
     prop_assert!(f.dot(&k).abs() <= nalgebra::convert::<f64, T>(tol) * scale);
     // ... so of least norm among all solutions f + k.
     prop_assert!((f + k).norm() >= f.norm() * (T::one() - nalgebra::convert(tol)));
+    // The turning term: the turning coupling times omega x v = (-omega vy, omega vx, 0), by
+    // the full 3 x 3 product (turning_acceleration uses two columns).
+    let twist = omni_core::Twist::from_vector(&a);
+    let cross = SVector::<T, 3>::new(-twist.omega * twist.vy, twist.omega * twist.vx, T::zero());
+    let turning = robot.turning_coupling() * cross;
+    close("turning_acceleration = M_eff^-1 M (omega x v)", &robot.turning_acceleration(&twist), &turning, tol)?;
+    close(
+        "acceleration_for = dv/dt + turning",
+        &robot.acceleration_for(&acc, &twist).to_vector(),
+        &(a + turning),
+        tol,
+    )?;
     // Speed increments: dt D C f.
     let dt: T = nalgebra::convert(0.01);
     let expected = l.velocity_coupling() * (c * f) * dt;
