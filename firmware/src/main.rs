@@ -166,6 +166,8 @@ struct Timing {
     declaring: Option<u32>,
     /// Bytes of stack the deepest painted step used.
     stack: u32,
+    /// The index of the slowest step (the one `max` measured).
+    slowest: u32,
 }
 
 /// Bytes below the stack pointer painted before a step.
@@ -227,6 +229,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut total, mut max, mut stack): (u32, u32, u32) = (0, 0, 0);
     let mut declaring = None;
+    let mut slowest = 0;
     let steps = profile_steps().unwrap_or(3000);
     for k in 0..steps {
         if t.hard && k % 500 == 0 {
@@ -253,6 +256,9 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
         let top = (k % 100 == 0).then(paint_stack);
         // The stack pointer at the call: the step's frames lie below it.
         let sp = cortex_m::register::msp::read() as usize;
+        if profile_steps().is_some() {
+            step_mark();
+        }
         let t0 = SYST::get_current();
         let out = controller.step(core::hint::black_box(cmd), core::hint::black_box(&m), dt);
         let ticks = elapsed(t0, SYST::get_current());
@@ -263,8 +269,8 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
         let out = core::hint::black_box(out);
         if out.status.faults.contains(Faults::MOTOR_FAILED) {
             declaring = Some(ticks);
-        } else {
-            max = max.max(ticks);
+        } else if ticks > max {
+            (max, slowest) = (ticks, k);
         }
         let bad = Faults::INVALID_SAMPLE | Faults::NON_FINITE_OUTPUT | Faults::COMMAND_TIMEOUT;
         if out.brake || out.status.faults.bits() & bad.bits() != 0 {
@@ -288,7 +294,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     if err > 0.02 && profile_steps().is_none() && !t.hard {
         return Err("the twist did not converge to the command");
     }
-    Ok(Timing { mean: total as f32 / steps as f32, max, declaring, stack })
+    Ok(Timing { mean: total as f32 / steps as f32, max, declaring, stack, slowest })
 }
 
 fn libm_sin(x: f32) -> f32 {
@@ -299,26 +305,82 @@ fn libm_cos(x: f32) -> f32 {
     <f32 as omni_core::nalgebra::ComplexField>::cos(x)
 }
 
-/// Steps of the default loop to run alone, set at build time by `scripts/profile-m4f` for an
+/// Steps of one loop to run alone, set at build time by `scripts/profile-m4f` for an
 /// execution trace (the other configurations and checks are skipped); `None` normally.
 fn profile_steps() -> Option<u32> {
     option_env!("OMNI_PROFILE_STEPS").and_then(|s| s.parse().ok())
 }
 
+/// Called before every step of a profile build: the trace's step boundaries (the script
+/// finds this function's address with `llvm-nm`).
+#[inline(never)]
+fn step_mark() {
+    core::hint::black_box(());
+}
+
+/// The configurations the firmware program times, the default first.
+fn timed() -> [Timed; 10] {
+    [
+        Timed { name: "decoupled, least energy", budget: Some(Budget::Mean(2_000)), ..DEFAULT },
+        Timed { name: "decoupled, least peak", allocation: AllocationMode::LeastPeak, ..DEFAULT },
+        Timed { name: "per-wheel PIDs", mode: ControlMode::PerWheel, ..DEFAULT },
+        Timed { name: "load transfer", load_transfer: true, ..DEFAULT },
+        Timed {
+            name: "least peak, load transfer, field frame",
+            allocation: AllocationMode::LeastPeak,
+            load_transfer: true,
+            frame: Frame::Field,
+            budget: Some(Budget::Max(5_000)),
+            ..DEFAULT
+        },
+        Timed { name: "motor 1 failed", failed_motor: true, ..DEFAULT },
+        Timed { name: "the default without the motor monitor", no_monitor: true, ..DEFAULT },
+        Timed { name: "decoupled, least energy, hard commands", hard: true, ..DEFAULT },
+        Timed {
+            name: "least peak, load transfer, field frame, hard commands",
+            allocation: AllocationMode::LeastPeak,
+            load_transfer: true,
+            frame: Frame::Field,
+            hard: true,
+            ..DEFAULT
+        },
+        Timed { name: "decoupled, least energy, motor 1 dies at 0.8 s", motor_dies: true, ..DEFAULT },
+    ]
+}
+
 #[entry]
 fn main() -> ! {
     hprintln!("omni-core on Cortex-M4F (qemu mps2-an386): symmetric robot, phi = 30 deg, R = 0.08 m");
-    if let Some(steps) = profile_steps() {
-        let ok = control_loop(&Timed { name: "default, for a trace", ..DEFAULT }).is_ok();
-        hprintln!("profile build: {} steps of the default loop", steps);
-        debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
-    }
-    let mut failures = check::<f32>("f32", 1e-5) + check::<f64>("f64", 1e-12);
+    let mut failures = 0;
     if let Some(mut p) = cortex_m::Peripherals::take() {
         p.SYST.set_clock_source(SystClkSource::Core);
         p.SYST.set_reload(0x00FF_FFFF);
         p.SYST.clear_current();
         p.SYST.enable_counter();
+        if let Some(steps) = profile_steps() {
+            // `OMNI_PROFILE_CONFIG` names the configuration (the default when unset).
+            let name = option_env!("OMNI_PROFILE_CONFIG").unwrap_or("decoupled, least energy");
+            let all = timed();
+            let Some(t) = all.iter().find(|t| t.name == name) else {
+                hprintln!("profile build: no configuration named \"{}\"", name);
+                debug::exit(debug::EXIT_FAILURE);
+                loop {
+                    core::hint::spin_loop();
+                }
+            };
+            let ok = match control_loop(t) {
+                Ok(m) => {
+                    hprintln!("profile build: {} steps of ({}), slowest step {}", steps, name, m.slowest);
+                    true
+                }
+                Err(e) => {
+                    hprintln!("profile build: ({}) failed: {}", name, e);
+                    false
+                }
+            };
+            debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+        }
+        failures += check::<f32>("f32", 1e-5) + check::<f64>("f64", 1e-12);
         let per_tick = instructions_per_tick();
         // The cost of reading SysTick twice, to subtract from every timed step.
         let t0 = SYST::get_current();
@@ -328,33 +390,7 @@ fn main() -> ! {
             per_tick,
             core::mem::size_of::<Controller<f32, 4>>()
         );
-        let timed = [
-            Timed { name: "decoupled, least energy", budget: Some(Budget::Mean(2_000)), ..DEFAULT },
-            Timed { name: "decoupled, least peak", allocation: AllocationMode::LeastPeak, ..DEFAULT },
-            Timed { name: "per-wheel PIDs", mode: ControlMode::PerWheel, ..DEFAULT },
-            Timed { name: "load transfer", load_transfer: true, ..DEFAULT },
-            Timed {
-                name: "least peak, load transfer, field frame",
-                allocation: AllocationMode::LeastPeak,
-                load_transfer: true,
-                frame: Frame::Field,
-                budget: Some(Budget::Max(5_000)),
-                ..DEFAULT
-            },
-            Timed { name: "motor 1 failed", failed_motor: true, ..DEFAULT },
-            Timed { name: "the default without the motor monitor", no_monitor: true, ..DEFAULT },
-            Timed { name: "decoupled, least energy, hard commands", hard: true, ..DEFAULT },
-            Timed {
-                name: "least peak, load transfer, field frame, hard commands",
-                allocation: AllocationMode::LeastPeak,
-                load_transfer: true,
-                frame: Frame::Field,
-                hard: true,
-                ..DEFAULT
-            },
-            Timed { name: "decoupled, least energy, motor 1 dies at 0.8 s", motor_dies: true, ..DEFAULT },
-        ];
-        for t in &timed {
+        for t in &timed() {
             match control_loop(t) {
                 Ok(m) => {
                     let mean = (m.mean - overhead) * per_tick;
