@@ -56,26 +56,46 @@ pub fn normal_loads_with<T: Real, const N: usize>(
     if !acceleration.is_finite() {
         return Err(Error::NonFinite { what: "acceleration", wheel: None });
     }
+    let rhs = balances(mass, h, acceleration);
+    let loads = if on_floor.iter().all(|x| *x) {
+        solve_loads(layout, on_floor, [true; 3], &rhs).ok_or(Error::RankDeficient)?
+    } else {
+        loads_on(layout, on_floor, &rhs)
+    };
+    Ok(if loads.iter().any(|n| *n < T::zero()) { without_lifted(layout, on_floor, &loads, &rhs) } else { loads })
+}
+
+/// The right-hand side of the balances `[1; x; y] N = (m g, -m h ax, -m h ay)`: weight, pitch
+/// and roll.
+fn balances<T: Real>(mass: T, com_height: T, acceleration: &Acceleration<T>) -> Vector3<T> {
     let g: T = nalgebra::convert(GRAVITY);
-    let rhs = Vector3::new(mass * g, -mass * h * acceleration.ax, -mass * h * acceleration.ay);
-    let mut on_floor = *on_floor;
-    // The wheels carry the weight first; the moments they cannot balance tip the robot
-    // (it pivots on them), so those balances are dropped in turn.
+    Vector3::new(mass * g, -mass * com_height * acceleration.ax, -mass * com_height * acceleration.ay)
+}
+
+/// The least-norm loads on the wheels in `on_floor`. The wheels carry the weight first; the
+/// moments they cannot balance tip the robot (it pivots on them), so those balances are
+/// dropped in turn. Zero when not even the weight can be carried.
+fn loads_on<T: Real, const N: usize>(layout: &Layout<T, N>, on_floor: &[bool; N], rhs: &Vector3<T>) -> SVector<T, N> {
     let all = [true; 3];
-    let balances = [all, [true, false, true], [true, true, false], [true, false, false]];
-    let solve = |on: &[bool; N]| balances.into_iter().find_map(|rows| solve_loads(layout, on, rows, &rhs));
-    if on_floor.iter().all(|x| *x) && solve_loads(layout, &on_floor, all, &rhs).is_none() {
-        return Err(Error::RankDeficient);
+    [all, [true, false, true], [true, true, false], [true, false, false]]
+        .into_iter()
+        .find_map(|rows| solve_loads(layout, on_floor, rows, rhs))
+        .unwrap_or_else(SVector::zeros)
+}
+
+/// The loads once the wheels whose `loads` came out negative have lifted: re-solved once on
+/// the others, clamped at zero.
+fn without_lifted<T: Real, const N: usize>(
+    layout: &Layout<T, N>,
+    on_floor: &[bool; N],
+    loads: &SVector<T, N>,
+    rhs: &Vector3<T>,
+) -> SVector<T, N> {
+    let mut on = *on_floor;
+    for (keep, n) in on.iter_mut().zip(loads.iter()) {
+        *keep = *keep && *n >= T::zero();
     }
-    let mut loads = solve(&on_floor).unwrap_or_else(SVector::zeros);
-    if loads.iter().any(|n| *n < T::zero()) {
-        for (keep, n) in on_floor.iter_mut().zip(loads.iter()) {
-            *keep = *keep && *n >= T::zero();
-        }
-        loads = solve(&on_floor).unwrap_or_else(SVector::zeros);
-        loads.iter_mut().for_each(|n| *n = real::max(*n, T::zero()));
-    }
-    Ok(loads)
+    loads_on(layout, &on, rhs).map(|n| real::max(n, T::zero()))
 }
 
 /// Least-norm loads on the wheels in `on_floor` meeting the selected `rows` of
@@ -107,9 +127,10 @@ fn solve_loads<T: Real, const N: usize>(
         }
     }
     let scale = gram.amax();
-    let lambda =
-        gram.try_inverse().filter(|_| gram.determinant().abs() > scale * scale * scale * nalgebra::convert(1e-12))? * r;
-    Some(b.transpose() * lambda)
+    if gram.determinant().abs() <= scale * scale * scale * nalgebra::convert(1e-12) {
+        return None;
+    }
+    Some(b.transpose() * (gram.try_inverse()? * r))
 }
 
 /// The share `cos(gamma_i)` of the contact's friction `mu N_i` that can push along the drive
@@ -151,7 +172,8 @@ pub struct LoadTransferModel<T: Real, const N: usize> {
     per_acceleration: nalgebra::SMatrix<T, N, 2>,
     mass: T,
     com_height: T,
-    mu: T,
+    /// `mu cos(gamma_i)`: the traction limit per newton of load.
+    share: SVector<T, N>,
 }
 
 impl<T: Real, const N: usize> LoadTransferModel<T, N> {
@@ -177,17 +199,25 @@ impl<T: Real, const N: usize> LoadTransferModel<T, N> {
         let at_rest = (weight * (mass * g)).component_mul(&share);
         let kx = (pitch * (-mass * h)).component_mul(&share);
         let ky = (roll * (-mass * h)).component_mul(&share);
-        Ok(Self { at_rest, per_acceleration: nalgebra::SMatrix::from_columns(&[kx, ky]), mass, com_height: h, mu })
+        Ok(Self { at_rest, per_acceleration: nalgebra::SMatrix::from_columns(&[kx, ky]), mass, com_height: h, share })
     }
 
-    /// The traction limits (N) during `acceleration` (body frame, the centre of mass's).
+    /// The traction limits (N) during `acceleration` (body frame, the centre of mass's): those
+    /// of [`traction_limits`] (up to rounding), and the ones at rest for a non-finite
+    /// `acceleration`. When a wheel lifts, the linear loads already say which: one solve
+    /// without it follows, not the three of [`traction_limits`].
     #[must_use]
     pub fn limits(&self, layout: &Layout<T, N>, acceleration: &Acceleration<T>) -> SVector<T, N> {
         let l = self.at_rest + self.per_acceleration * nalgebra::Vector2::new(acceleration.ax, acceleration.ay);
         if l.iter().all(|x| *x >= T::zero()) {
             l
+        } else if !acceleration.is_finite() {
+            self.at_rest
         } else {
-            traction_limits(layout, self.mass, self.com_height, self.mu, acceleration).unwrap_or(self.at_rest)
+            // `l` is the loads times `share > 0` (the layout keeps rollers short of 90 deg):
+            // the same signs.
+            let rhs = balances(self.mass, self.com_height, acceleration);
+            without_lifted(layout, &[true; N], &l, &rhs).component_mul(&self.share)
         }
     }
 }

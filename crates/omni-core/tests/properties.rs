@@ -381,3 +381,44 @@ proptest! {
         prop_assert_eq!(omni_core::real::all_finite(wide.iter()), wide.iter().all(|x| x.is_finite()));
     }
 }
+
+/// The load-transfer model's traction limits are those of `traction_limits` (which solves
+/// for the loads from scratch), also when wheels lift; and while every wheel carries load,
+/// the loads balance the weight and the pitch and roll moments of the acceleration.
+fn check_load_transfer<const N: usize>(l: &Layout<f64, N>, ax: f64, ay: f64) -> Result<(), TestCaseError> {
+    use omni_core::traction::{GRAVITY, LoadTransferModel, drive_shares, traction_limits};
+    let (mass, h, mu) = (2.5, 0.06, 0.8);
+    let a = Acceleration::new(ax, ay, 0.0);
+    let model = LoadTransferModel::new(l, mass, h, mu).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+    let got = model.limits(l, &a);
+    let want = traction_limits(l, mass, h, mu, &a).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+    close("load-transfer limits", &got, &want, 1e-9)?;
+    prop_assert!(got.iter().all(|x| *x >= 0.0));
+    let loads = got.component_div(&(drive_shares(l) * mu));
+    if loads.iter().all(|n| *n > 1e-9) {
+        let weight = mass * GRAVITY;
+        let x: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.x).sum();
+        let y: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.y).sum();
+        prop_assert!((loads.sum() - weight).abs() <= 1e-9 * weight);
+        prop_assert!((x + mass * h * ax).abs() <= 1e-9 * weight && (y + mass * h * ay).abs() <= 1e-9 * weight);
+    }
+    Ok(())
+}
+
+macro_rules! load_transfer_properties {
+    ($($name:ident: $n:literal;)*) => {$(
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(256))]
+            #[test]
+            fn $name(l in arb_layout::<f64, $n>(), ax in -80.0f64..80.0, ay in -80.0f64..80.0) {
+                check_load_transfer(&l, ax, ay)?;
+            }
+        }
+    )*};
+}
+
+load_transfer_properties! {
+    load_transfer_n3: 3;
+    load_transfer_n4: 4;
+    load_transfer_n6: 6;
+}
