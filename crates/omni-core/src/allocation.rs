@@ -72,10 +72,11 @@ pub struct Allocator<T: Real, const N: usize> {
 #[derive(Clone, Debug, PartialEq)]
 struct Facets<T: Real, const N: usize> {
     /// `pair[i][j]` (i < j, both healthy, not parallel): the unit normal of the plane of
-    /// columns i and j.
-    pair: [[Option<Vector3<T>>; N]; N],
-    /// `dots[i][j][k] = pair[i][j] . c_k`.
-    dots: [[SVector<T, N>; N]; N],
+    /// columns i and j; zero for the other pairs.
+    pair: [[Vector3<T>; N]; N],
+    /// `abs_dots[i][j][k] = |pair[i][j] . c_k|`: zero for the other pairs, so that their
+    /// support `sum_k l_k |n . c_k|` is zero and they are passed over.
+    abs_dots: [[SVector<T, N>; N]; N],
     /// `|c_k|` (zero for failed motors).
     length: SVector<T, N>,
 }
@@ -93,9 +94,9 @@ impl<T: Real, const N: usize> Facets<T, N> {
     fn new(c: &SMatrix<T, 3, N>, healthy: &[bool; N]) -> Self {
         let tol = plane_tolerance::<T>();
         let length = SVector::<T, N>::from_fn(|k, _| real::sqrt(real::column(c, k).norm_squared()));
-        let mut pair = [[None; N]; N];
-        let mut dots = [[SVector::<T, N>::zeros(); N]; N];
-        for (i, (row, drow)) in pair.iter_mut().zip(dots.iter_mut()).enumerate() {
+        let mut pair = [[Vector3::zeros(); N]; N];
+        let mut abs_dots = [[SVector::<T, N>::zeros(); N]; N];
+        for (i, (row, drow)) in pair.iter_mut().zip(abs_dots.iter_mut()).enumerate() {
             for (j, (slot, dslot)) in row.iter_mut().zip(drow.iter_mut()).enumerate().skip(i + 1) {
                 let (Some(&li), Some(&lj), Some(&hi), Some(&hj)) =
                     (length.get(i), length.get(j), healthy.get(i), healthy.get(j))
@@ -106,12 +107,12 @@ impl<T: Real, const N: usize> Facets<T, N> {
                 let len = real::sqrt(n.norm_squared());
                 if hi && hj && len > tol * li * lj {
                     let n = n / len;
-                    *dslot = SVector::<T, N>::from_fn(|k, _| n.dot(&real::column(c, k)));
-                    *slot = Some(n);
+                    *dslot = c.tr_mul(&n).abs();
+                    *slot = n;
                 }
             }
         }
-        Self { pair, dots, length }
+        Self { pair, abs_dots, length }
     }
 }
 
@@ -244,10 +245,9 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         let tol = plane_tolerance::<T>();
         // Level 3: the optimal facet.
         let mut best: Option<(T, usize, usize)> = None;
-        for (i, (row, drow)) in f.pair.iter().zip(f.dots.iter()).enumerate() {
-            for (j, (n, dots)) in row.iter().zip(drow.iter()).enumerate().skip(i + 1) {
-                let Some(n) = n else { continue };
-                let support = dots.iter().zip(limits.iter()).fold(T::zero(), |s, (d, l)| s + d.abs() * *l);
+        for (i, (row, drow)) in f.pair.iter().zip(f.abs_dots.iter()).enumerate() {
+            for (j, (n, abs_dots)) in row.iter().zip(drow.iter()).enumerate().skip(i + 1) {
+                let support = abs_dots.dot(limits);
                 if support > T::zero() {
                     let value = n.dot(a).abs() / support;
                     if best.is_none_or(|(b, _, _)| value > b) {
@@ -257,31 +257,29 @@ impl<T: Real, const N: usize> Allocator<T, N> {
             }
         }
         let (t, i, j) = best?;
-        let n = *f.pair.get(i)?.get(j)?.as_ref()?;
-        let dots = f.dots.get(i)?.get(j)?;
+        let n = *f.pair.get(i)?.get(j)?;
+        // Generators off the facet's plane sit at their bound `t`, on the side of `a`; the
+        // others (in the plane, healthy) are free, weighted by their limits.
         let side = if n.dot(a) >= T::zero() { T::one() } else { -T::one() };
+        let dots = self.c.tr_mul(&n);
         let mut u = SVector::<T, N>::zeros();
-        let mut free = [false; N];
-        let mut residual = *a;
-        for (k, ((uk, fk), (d, len))) in
-            u.iter_mut().zip(free.iter_mut()).zip(dots.iter().zip(f.length.iter())).enumerate()
+        let mut free = SVector::<T, N>::zeros();
+        for (k, ((uk, wk), ((d, len), l))) in
+            u.iter_mut().zip(free.iter_mut()).zip(dots.iter().zip(f.length.iter()).zip(limits.iter())).enumerate()
         {
-            if *len <= T::zero() {
-                continue; // a failed motor
-            }
             if k != i && k != j && d.abs() > tol * *len {
                 *uk = if *d * side > T::zero() { t } else { -t };
-                residual -= real::column(&self.c, k) * (*uk * limits.get(k).copied().unwrap_or_else(T::zero));
-            } else {
-                *fk = true;
+            } else if *len > T::zero() {
+                *wk = *l;
             }
         }
+        let mut residual = a - self.c * u.component_mul(limits);
         // Level 2: in the facet's plane, the in-plane normal n x c_k of the optimal edge.
         residual -= n * n.dot(&residual);
         let mut best: Option<(T, usize, Vector3<T>)> = None;
-        for (k, _) in free.iter().enumerate().filter(|(_, fr)| **fr) {
+        for (k, _) in free.iter().enumerate().filter(|(_, w)| **w > T::zero()) {
             let m = n.cross(&real::column(&self.c, k));
-            let support = self.support(&m, limits, &free);
+            let support = self.support(&m, &free);
             if support > T::zero() {
                 let value = m.dot(&residual).abs() / support;
                 if best.is_none_or(|(b, _, _)| value > b) {
@@ -291,32 +289,32 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         }
         if let Some((t2, edge, m)) = best {
             let side = if m.dot(&residual) >= T::zero() { T::one() } else { -T::one() };
-            let m_len2 = m.norm_squared();
+            // |m . c_k| > tol |m| |c_k|, squared: no square root.
+            let threshold = tol * tol * m.norm_squared();
+            let along = self.c.tr_mul(&m);
             let mut assigned = SVector::<T, N>::zeros();
-            for (k, ((uk, fk), (len, l))) in
-                u.iter_mut().zip(free.iter_mut()).zip(f.length.iter().zip(limits.iter())).enumerate()
+            for (k, ((uk, wk), ((x, along), len))) in u
+                .iter_mut()
+                .zip(free.iter_mut())
+                .zip(assigned.iter_mut().zip(along.iter()).zip(f.length.iter()))
+                .enumerate()
             {
-                let ck = real::column(&self.c, k);
-                let along = m.dot(&ck);
-                // |m . c_k| > tol |m| |c_k|, squared: no square root.
-                if *fk && k != edge && along * along > tol * tol * m_len2 * *len * *len {
-                    *uk = if along * side > T::zero() { t2 } else { -t2 };
-                    *fk = false;
-                    if let Some(x) = assigned.get_mut(k) {
-                        *x = *uk * *l;
-                    }
+                if *wk > T::zero() && k != edge && *along * *along > threshold * *len * *len {
+                    *uk = if *along * side > T::zero() { t2 } else { -t2 };
+                    *x = *uk * *wk;
+                    *wk = T::zero();
                 }
             }
             residual -= self.c * assigned;
             // Level 1: the rest is parallel to the edge's column: one magnitude for all.
             let e = real::column(&self.c, edge);
-            let support = self.support(&e, limits, &free);
+            let support = self.support(&e, &free);
             if support > T::zero() {
                 let alpha = e.dot(&residual) / support;
-                for (k, (uk, fk)) in u.iter_mut().zip(free.iter()).enumerate() {
-                    if *fk {
-                        let d = e.dot(&real::column(&self.c, k));
-                        *uk = if d >= T::zero() { alpha } else { -alpha };
+                let toward = self.c.tr_mul(&e);
+                for ((uk, wk), d) in u.iter_mut().zip(free.iter()).zip(toward.iter()) {
+                    if *wk > T::zero() {
+                        *uk = if *d >= T::zero() { alpha } else { -alpha };
                     }
                 }
             }
@@ -324,12 +322,9 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         Some(u.component_mul(limits))
     }
 
-    /// `sum over the free k of l_k |v . c_k|`.
-    fn support(&self, v: &Vector3<T>, limits: &SVector<T, N>, free: &[bool; N]) -> T {
-        self.c
-            .column_iter()
-            .zip(limits.iter().zip(free))
-            .filter(|(_, (_, fr))| **fr)
-            .fold(T::zero(), |s, (ck, (l, _))| s + v.dot(&ck).abs() * *l)
+    /// `sum_k w_k |v . c_k|`: the support of the generators weighted by `w` (the limits of
+    /// the free ones, zero for the others) in the direction `v`.
+    fn support(&self, v: &Vector3<T>, weights: &SVector<T, N>) -> T {
+        self.c.tr_mul(v).abs().dot(weights)
     }
 }
