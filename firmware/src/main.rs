@@ -166,8 +166,10 @@ struct Timing {
     declaring: Option<u32>,
     /// Bytes of stack the deepest painted step used.
     stack: u32,
-    /// The index of the slowest step (the one `max` measured).
+    /// The index of the slowest step (the one `max` measured), and of the step that declared
+    /// a motor failed.
     slowest: u32,
+    declared_at: Option<u32>,
 }
 
 /// Bytes below the stack pointer painted before a step.
@@ -229,6 +231,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     let (mut heading, mut vx, mut vy, mut omega) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     let (mut total, mut max, mut stack): (u32, u32, u32) = (0, 0, 0);
     let mut declaring = None;
+    let mut declared_at = None;
     let mut slowest = 0;
     let steps = profile_steps().unwrap_or(3000);
     for k in 0..steps {
@@ -269,6 +272,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
         let out = core::hint::black_box(out);
         if out.status.faults.contains(Faults::MOTOR_FAILED) {
             declaring = Some(ticks);
+            declared_at = Some(k);
         } else if ticks > max {
             (max, slowest) = (ticks, k);
         }
@@ -294,7 +298,7 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
     if err > 0.02 && profile_steps().is_none() && !t.hard {
         return Err("the twist did not converge to the command");
     }
-    Ok(Timing { mean: total as f32 / steps as f32, max, declaring, stack, slowest })
+    Ok(Timing { mean: total as f32 / steps as f32, max, declaring, stack, slowest, declared_at })
 }
 
 fn libm_sin(x: f32) -> f32 {
@@ -342,6 +346,7 @@ fn timed() -> [Timed; 10] {
             load_transfer: true,
             frame: Frame::Field,
             hard: true,
+            budget: Some(Budget::Max(5_000)),
             ..DEFAULT
         },
         Timed { name: "decoupled, least energy, motor 1 dies at 0.8 s", motor_dies: true, ..DEFAULT },
@@ -371,6 +376,9 @@ fn main() -> ! {
             let ok = match control_loop(t) {
                 Ok(m) => {
                     hprintln!("profile build: {} steps of ({}), slowest step {}", steps, name, m.slowest);
+                    if let Some(k) = m.declared_at {
+                        hprintln!("profile build: declaring step {}", k);
+                    }
                     true
                 }
                 Err(e) => {
