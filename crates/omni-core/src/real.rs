@@ -9,9 +9,12 @@
 //!   instruction and libm), and on hard-float ARM targets (`thumbv7em-none-eabihf`, the
 //!   Cortex-M4F/M7, `thumbv8m.main-none-eabihf`) it is the FPU's `vsqrt.f32`, 14 cycles,
 //!   instead of about 70 instructions of integer arithmetic;
-//! * sine, cosine, tangent and the arc functions always come from the `libm` crate in the
-//!   scalar's own precision (`sinf` for `f32`: never a double-precision kernel on an `f32`
-//!   build), so results are bit-identical on every target.
+//! * sine, cosine and tangent of an `f32` are computed here in single precision
+//!   ([`Real::real_sin_cos`]): libm's `sinf`, `cosf` and `tanf` reduce the argument and run
+//!   their kernels in double precision, which a single-precision FPU (the Cortex-M4F's)
+//!   emulates in software, about 1,200 instructions a call. The arc functions come from the
+//!   `libm` crate (`acosf` and `atan2f` compute in `f32`), and `f64` takes all of them from
+//!   libm. Every target runs the same code, so results are bit-identical on all of them.
 //!
 //! The control step ([`crate::Controller::step`]) uses only [`sqrt`] (and [`max`] and [`min`],
 //! which are comparisons): no trigonometry runs per tick (see [`crate::odometry`]).
@@ -25,11 +28,19 @@ use nalgebra::{RealField, SMatrix, SVector};
 pub trait Real: RealField + Copy {
     /// Correctly rounded square root (the FPU's where there is one).
     fn real_sqrt(self) -> Self;
-    /// Sine, from libm in this precision.
+    /// Sine, in this precision (see [`Real::real_sin_cos`]).
     fn real_sin(self) -> Self;
-    /// Cosine, from libm in this precision.
+    /// Cosine, in this precision (see [`Real::real_sin_cos`]).
     fn real_cos(self) -> Self;
-    /// Tangent, from libm in this precision.
+    /// Sine and cosine, in this precision: for `f32` in single-precision arithmetic, within
+    /// one unit in the last place of 1 (2^-23, 1.2e-7) of the exact values for |x| up to
+    /// 8,192 rad, and the sine within two units of its own magnitude for |x| <= pi/4
+    /// (`tests/properties.rs` checks both against libm's `f64` functions); libm's `sinf` and
+    /// `cosf` beyond 8,192 rad. For `f64` libm's.
+    fn real_sin_cos(self) -> (Self, Self) {
+        (self.real_sin(), self.real_cos())
+    }
+    /// Tangent, in this precision (for `f32` the quotient of [`Real::real_sin_cos`]).
     fn real_tan(self) -> Self;
     /// Four-quadrant arc tangent of `self / x`, from libm in this precision.
     fn real_atan2(self, x: Self) -> Self;
@@ -43,13 +54,17 @@ impl Real for f32 {
         sqrtf(self)
     }
     fn real_sin(self) -> f32 {
-        libm::sinf(self)
+        sin_cos_f32(self).0
     }
     fn real_cos(self) -> f32 {
-        libm::cosf(self)
+        sin_cos_f32(self).1
+    }
+    fn real_sin_cos(self) -> (f32, f32) {
+        sin_cos_f32(self)
     }
     fn real_tan(self) -> f32 {
-        libm::tanf(self)
+        let (s, c) = sin_cos_f32(self);
+        s / c
     }
     fn real_atan2(self, x: f32) -> f32 {
         libm::atan2f(self, x)
@@ -128,7 +143,45 @@ pub fn sqrt<T: Real>(x: T) -> T {
 
 /// `(sin x, cos x)`.
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
-    (x.real_sin(), x.real_cos())
+    x.real_sin_cos()
+}
+
+/// Beyond this |x| (rad) the three-part reduction below would lose bits of `x - k pi/2`;
+/// libm's reduction is exact for every `x`.
+const SIN_COS_F32_RANGE: f32 = 8192.0;
+
+/// `(sin x, cos x)` in single precision: `x = k pi/2 + r` with `|r| <= pi/4`, `k` the
+/// nearest integer to `x 2/pi`, reduced in three parts (Cody and Waite): `pi/2` split into
+/// `P1 + P2 + P3` where `P1` and `P2` have 8 and 11 significant bits, so that `k P1` and
+/// `k P2` are exact for `|k| < 2^13`. Then the minimax polynomials of Cephes' `sinf`/`cosf`
+/// on `[-pi/4, pi/4]` (relative error about 1e-7), and the quadrant from `k mod 4`. NaN
+/// and the infinities give NaN (through libm).
+#[allow(clippy::excessive_precision)] // the coefficients as published, rounded to f32 here
+fn sin_cos_f32(x: f32) -> (f32, f32) {
+    // 1.5703125, 4.8375129699707031e-4 (exactly) and 7.5497901e-8 (rounded).
+    const P1: f32 = f32::from_bits(0x3FC9_0000);
+    const P2: f32 = f32::from_bits(0x39FD_A000);
+    const P3: f32 = f32::from_bits(0x33A2_2169);
+    if x.is_nan() || x.abs() > SIN_COS_F32_RANGE {
+        return (libm::sinf(x), libm::cosf(x));
+    }
+    let half = if x < 0.0 { -0.5 } else { 0.5 };
+    // The nearest integer to x 2/pi (x 2/pi +- 1/2 truncated); |x 2/pi| < 5,216 fits.
+    #[allow(clippy::cast_possible_truncation)]
+    let k = (x * core::f32::consts::FRAC_2_PI + half) as i32;
+    #[allow(clippy::cast_precision_loss)]
+    let kf = k as f32;
+    let r = ((x - kf * P1) - kf * P2) - kf * P3;
+    let z = r * r;
+    let sin = r + r * z * (-1.666_665_461_1e-1 + z * (8.332_160_873_6e-3 + z * -1.951_529_589_1e-4));
+    let cos = 1.0 - 0.5 * z
+        + z * z * (4.166_664_568_298_827e-2 + z * (-1.388_731_625_493_765e-3 + z * 2.443_315_711_809_948e-5));
+    match k & 3 {
+        0 => (sin, cos),
+        1 => (cos, -sin),
+        2 => (-sin, -cos),
+        _ => (-cos, sin),
+    }
 }
 
 /// Tangent.

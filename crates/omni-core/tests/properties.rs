@@ -422,3 +422,62 @@ load_transfer_properties! {
     load_transfer_n4: 4;
     load_transfer_n6: 6;
 }
+
+/// The error of `f32`'s sine and cosine at `x` against libm's `f64` ones (whose error, below
+/// 1.2e-16, does not matter here): (absolute, relative of the sine).
+fn sin_cos_f32_error(x: f32) -> (f64, f64) {
+    let (s, c) = x.real_sin_cos();
+    let (ws, wc) = (libm::sin(f64::from(x)), libm::cos(f64::from(x)));
+    let absolute = (f64::from(s) - ws).abs().max((f64::from(c) - wc).abs());
+    let relative = if ws == 0.0 { 0.0 } else { ((f64::from(s) - ws) / ws).abs() };
+    (absolute, relative)
+}
+
+/// 2^-23, one unit in the last place of 1 in f32.
+const ULP_OF_ONE: f64 = f32::EPSILON as f64;
+
+/// The single-precision sine and cosine (`Real::real_sin_cos` for `f32`, no double-precision
+/// arithmetic) on an even grid of 10^6 points in each of [-8192, 8192], [-4, 4] and
+/// [-pi/4, pi/4]: within one unit in the last place of 1 of the exact values, and the sine
+/// within two units of its own magnitude for |x| <= pi/4 (libm's `sinf`, for comparison,
+/// reaches 3.0e-8 on the first grid; this one 9.2e-8, printed with `--nocapture`).
+#[test]
+fn f32_sin_cos_against_f64() {
+    let n = 1_000_000u32;
+    let (mut absolute, mut relative) = (0.0f64, 0.0f64);
+    for range in [8192.0f32, 4.0, core::f32::consts::FRAC_PI_4] {
+        for i in 0..=n {
+            #[allow(clippy::cast_precision_loss)]
+            let x = -range + 2.0 * range * (i as f32 / n as f32);
+            let (a, r) = sin_cos_f32_error(x);
+            absolute = absolute.max(a);
+            if x.abs() <= core::f32::consts::FRAC_PI_4 {
+                relative = relative.max(r);
+            }
+        }
+    }
+    println!(
+        "f32 sin/cos: worst absolute error {absolute:e}, worst relative error of sin on [-pi/4, pi/4] {relative:e}"
+    );
+    assert!(absolute <= ULP_OF_ONE, "absolute error {absolute:e}");
+    assert!(relative <= 2.0 * ULP_OF_ONE, "relative error {relative:e}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(4096))]
+    /// The same bounds at random points (any f32 in range, so also the tiny and subnormal
+    /// ones), libm's own values beyond |x| = 8192 and NaN for NaN and the infinities.
+    #[test]
+    fn f32_sin_cos_anywhere(x in -8192.0f32..8192.0, far in any_f32()) {
+        let (a, r) = sin_cos_f32_error(x);
+        prop_assert!(a <= ULP_OF_ONE, "absolute error {:e} at {}", a, x);
+        prop_assert!(x.abs() > core::f32::consts::FRAC_PI_4 || r <= 2.0 * ULP_OF_ONE, "relative error {:e} at {}", r, x);
+        let (s, c) = far.real_sin_cos();
+        if far.is_finite() && far.abs() > 8192.0 {
+            prop_assert!(s.to_bits() == libm::sinf(far).to_bits() && c.to_bits() == libm::cosf(far).to_bits());
+        } else if !far.is_finite() {
+            prop_assert!(s.is_nan() && c.is_nan());
+        }
+        prop_assert!(far.real_tan().to_bits() == (s / c).to_bits() || (far.real_tan().is_nan() && (s / c).is_nan()));
+    }
+}
