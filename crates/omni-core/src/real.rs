@@ -163,7 +163,7 @@ fn sin_cos_f32(x: f32) -> (f32, f32) {
     const P2: f32 = f32::from_bits(0x39FD_A000);
     const P3: f32 = f32::from_bits(0x33A2_2169);
     if x.is_nan() || x.abs() > SIN_COS_F32_RANGE {
-        return (libm::sinf(x), libm::cosf(x));
+        return sin_cos_libm(x);
     }
     let half = if x < 0.0 { -0.5 } else { 0.5 };
     // The nearest integer to x 2/pi (x 2/pi +- 1/2 truncated); |x 2/pi| < 5,216 fits.
@@ -182,6 +182,15 @@ fn sin_cos_f32(x: f32) -> (f32, f32) {
         2 => (-sin, -cos),
         _ => (-cos, sin),
     }
+}
+
+/// libm's `sinf` and `cosf`, out of line: the rare arguments beyond the reduction's range
+/// (and NaN, the infinities) should not put libm's large-argument reduction into every
+/// function that takes a sine.
+#[cold]
+#[inline(never)]
+fn sin_cos_libm(x: f32) -> (f32, f32) {
+    (libm::sinf(x), libm::cosf(x))
 }
 
 /// Tangent.
