@@ -8,7 +8,8 @@
 //!   buys acceleration before any wheel slips. The smallest peak is the gauge of `a` in the
 //!   zonotope `{C_h f : |f_i| <= limit_i}`, found exactly over its facet normals; the
 //!   forces follow by descending facet, edge, vertex (`min_peak`). Exact for any N, no
-//!   iteration, no allocation.
+//!   iteration, no allocation. With three healthy motors `C_h` has no kernel: the forces
+//!   are least energy's, and no search runs.
 //!
 //! Only when even the best forces exceed a limit are they scaled down uniformly, so that
 //! the most loaded wheel sits at its limit and the acceleration keeps its direction.
@@ -62,6 +63,9 @@ pub struct Allocator<T: Real, const N: usize> {
     radius: T,
     healthy: [bool; N],
     omnidirectional: bool,
+    /// Omnidirectional with more than three healthy motors: `C_h` has a kernel, so least
+    /// peak has forces to choose from (with three the one solution is least energy's).
+    choice: bool,
     /// The zonotope's facet normals for least peak, for the current mask.
     facets: Facets<T, N>,
 }
@@ -92,12 +96,24 @@ fn plane_tolerance<T: Real>() -> T {
 
 impl<T: Real, const N: usize> Facets<T, N> {
     fn new(c: &SMatrix<T, 3, N>, healthy: &[bool; N]) -> Self {
+        let mut f =
+            Self { pair: [[Vector3::zeros(); N]; N], abs_dots: [[SVector::zeros(); N]; N], length: SVector::zeros() };
+        f.rebuild(c, healthy);
+        f
+    }
+
+    /// Recomputes the facets in place (when the mask changes): writing into the arrays
+    /// instead of building a new value and moving it saves copying them twice, about 900
+    /// bytes for N = 4, in the tick that declares a motor failed. Only the pairs `i < j` are
+    /// written; the others stay zero from [`Self::new`].
+    fn rebuild(&mut self, c: &SMatrix<T, 3, N>, healthy: &[bool; N]) {
         let tol = plane_tolerance::<T>();
-        let length = SVector::<T, N>::from_fn(|k, _| real::sqrt(real::column(c, k).norm_squared()));
-        let mut pair = [[Vector3::zeros(); N]; N];
-        let mut abs_dots = [[SVector::<T, N>::zeros(); N]; N];
-        for (i, (row, drow)) in pair.iter_mut().zip(abs_dots.iter_mut()).enumerate() {
+        self.length = SVector::<T, N>::from_fn(|k, _| real::sqrt(real::column(c, k).norm_squared()));
+        let length = &self.length;
+        for (i, (row, drow)) in self.pair.iter_mut().zip(self.abs_dots.iter_mut()).enumerate() {
             for (j, (slot, dslot)) in row.iter_mut().zip(drow.iter_mut()).enumerate().skip(i + 1) {
+                *slot = Vector3::zeros();
+                *dslot = SVector::zeros();
                 let (Some(&li), Some(&lj), Some(&hi), Some(&hj)) =
                     (length.get(i), length.get(j), healthy.get(i), healthy.get(j))
                 else {
@@ -112,7 +128,6 @@ impl<T: Real, const N: usize> Facets<T, N> {
                 }
             }
         }
-        Self { pair, abs_dots, length }
     }
 }
 
@@ -130,6 +145,7 @@ impl<T: Real, const N: usize> Allocator<T, N> {
             radius: robot.layout().radius(),
             healthy: [true; N],
             omnidirectional: true,
+            choice: N > 3,
             facets: Facets::new(robot.force_coupling(), &[true; N]),
         };
         a.set_healthy([true; N]);
@@ -152,12 +168,13 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         let cs = Matrix3::from_diagonal(&s) * self.c;
         let rcond = pinv::reciprocal_condition(&cs.transpose(), T::one());
         self.omnidirectional = rcond >= pinv::min_reciprocal_condition::<T>();
+        self.choice = self.omnidirectional && healthy.iter().filter(|h| **h).count() > 3;
         let gram: Matrix3<T> = cs * cs.transpose();
         let inverse = if self.omnidirectional { gram.try_inverse() } else { None };
         let floor = pinv::min_reciprocal_condition::<T>() * pinv::min_reciprocal_condition::<T>();
         let gram_pinv = inverse.unwrap_or_else(|| sym3::psd_pseudoinverse(&gram, floor));
         self.allocation = cs.transpose() * gram_pinv * Matrix3::from_diagonal(&s);
-        self.facets = Facets::new(&self.c, &healthy);
+        self.facets.rebuild(&self.c, &healthy);
     }
 
     /// The healthy-motor mask.
@@ -205,14 +222,15 @@ impl<T: Real, const N: usize> Allocator<T, N> {
         let least_energy = self.allocation * a;
         let mut forces = least_energy;
         let mut peak = peak_ratio(&forces, limits);
+        // With three healthy motors (omnidirectional) `C_h f = a` has one solution, the
+        // least-energy one: nothing to choose.
         if mode == AllocationMode::LeastPeak
-            && self.omnidirectional
+            && self.choice
             && let Some(f) = self.min_peak(limits, &a)
         {
             // Polish away rounding so that C f = a holds to the last bit we can.
             let f = f + self.allocation * (a - self.c * f);
-            // Never worse than least energy, even by rounding (where the optimum is unique,
-            // as with three motors, both are the same forces).
+            // Never worse than least energy, even by rounding.
             let p = peak_ratio(&f, limits);
             if p < peak {
                 (forces, peak) = (f, p);
