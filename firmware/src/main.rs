@@ -121,8 +121,9 @@ struct Timed {
     hard: bool,
     /// Motor 1 stops pushing in the plant at 0.8 s, undeclared: the motor monitor must find it.
     motor_dies: bool,
-    /// Issue 8's budget, instructions per step: the largest mean, or the largest maximum,
-    /// this configuration may take (the program fails above it).
+    /// Issue 8's budget, instructions per step: the largest mean, or the largest maximum
+    /// (over every step, the one that declares a motor failed included), this configuration
+    /// may take (the program fails above it).
     budget: Option<Budget>,
 }
 
@@ -265,6 +266,9 @@ fn control_loop(t: &Timed) -> Result<Timing, &'static str> {
         let t0 = SYST::get_current();
         let out = controller.step(core::hint::black_box(cmd), core::hint::black_box(&m), dt);
         let ticks = elapsed(t0, SYST::get_current());
+        if profile_steps().is_some() {
+            step_end_mark();
+        }
         if let Some(top) = top {
             stack = stack.max(sp.saturating_sub(deepest_write(top)) as u32);
         }
@@ -315,15 +319,21 @@ fn profile_steps() -> Option<u32> {
     option_env!("OMNI_PROFILE_STEPS").and_then(|s| s.parse().ok())
 }
 
-/// Called before every step of a profile build: the trace's step boundaries (the script
-/// finds this function's address with `llvm-nm`).
+/// Called before every step of a profile build, and `step_end_mark` after it: the trace's
+/// step boundaries (the script finds their addresses with `llvm-nm` and counts only what
+/// runs between them, so the loop around the step is left out).
 #[inline(never)]
 fn step_mark() {
-    core::hint::black_box(());
+    core::hint::black_box(1);
+}
+
+#[inline(never)]
+fn step_end_mark() {
+    core::hint::black_box(2);
 }
 
 /// The configurations the firmware program times, the default first.
-fn timed() -> [Timed; 10] {
+fn timed() -> [Timed; 11] {
     [
         Timed { name: "decoupled, least energy", budget: Some(Budget::Mean(2_000)), ..DEFAULT },
         Timed { name: "decoupled, least peak", allocation: AllocationMode::LeastPeak, ..DEFAULT },
@@ -350,6 +360,15 @@ fn timed() -> [Timed; 10] {
             ..DEFAULT
         },
         Timed { name: "decoupled, least energy, motor 1 dies at 0.8 s", motor_dies: true, ..DEFAULT },
+        Timed {
+            name: "least peak, load transfer, field frame, motor 1 dies at 0.8 s",
+            allocation: AllocationMode::LeastPeak,
+            load_transfer: true,
+            frame: Frame::Field,
+            motor_dies: true,
+            budget: Some(Budget::Max(5_000)),
+            ..DEFAULT
+        },
     ]
 }
 
@@ -410,15 +429,18 @@ fn main() -> ! {
                         max as u32,
                         m.stack
                     );
-                    if let Some(d) = m.declaring {
+                    let declaring = m.declaring.map(|d| (d as f32 - overhead) * per_tick);
+                    if let Some(d) = declaring {
                         hprintln!(
                             "  the step that declared the motor failed (and rebuilt the allocation): {} instructions",
-                            ((d as f32 - overhead) * per_tick) as u32
+                            d as u32
                         );
                     }
+                    // A maximum budget holds for every step, the declaring one included.
+                    let worst = declaring.map_or(max, |d| max.max(d));
                     let over = match t.budget {
                         Some(Budget::Mean(b)) => (mean > b as f32).then_some(("mean", b)),
-                        Some(Budget::Max(b)) => (max > b as f32).then_some(("max", b)),
+                        Some(Budget::Max(b)) => (worst > b as f32).then_some(("max", b)),
                         None => None,
                     };
                     if let Some((what, b)) = over {
