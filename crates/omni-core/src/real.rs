@@ -17,7 +17,9 @@
 //!   libm. Every target runs the same code, so results are bit-identical on all of them.
 //!
 //! The control step ([`crate::Controller::step`]) uses only [`sqrt`] (and [`max`] and [`min`],
-//! which are comparisons): no trigonometry runs per tick (see [`crate::odometry`]).
+//! which are comparisons): no trigonometry runs per tick (see [`crate::odometry`]), except
+//! in the one tick that declares a motor failed, whose rebuilt allocation takes the
+//! eigenvalues of a 3x3 matrix (an arc cosine and two cosines).
 
 use nalgebra::{RealField, SMatrix, SVector};
 
@@ -155,7 +157,7 @@ const SIN_COS_F32_RANGE: f32 = 8192.0;
 /// `P1 + P2 + P3` where `P1` and `P2` have 8 and 11 significant bits, so that `k P1` and
 /// `k P2` are exact for `|k| < 2^13`. Then the minimax polynomials of Cephes' `sinf`/`cosf`
 /// on `[-pi/4, pi/4]` (relative error about 1e-7), and the quadrant from `k mod 4`. NaN
-/// and the infinities give NaN (through libm).
+/// and the infinities give NaN (through libm); `sin(-0.0)` is `-0.0`.
 #[allow(clippy::excessive_precision)] // the coefficients as published, rounded to f32 here
 fn sin_cos_f32(x: f32) -> (f32, f32) {
     // 1.5703125, 4.8375129699707031e-4 (exactly) and 7.5497901e-8 (rounded).
@@ -164,6 +166,11 @@ fn sin_cos_f32(x: f32) -> (f32, f32) {
     const P3: f32 = f32::from_bits(0x33A2_2169);
     if x.is_nan() || x.abs() > SIN_COS_F32_RANGE {
         return sin_cos_libm(x);
+    }
+    // Below 2^-12, sin x rounds to x and cos x to 1 (the next terms, x^3/6 and x^2/2, are
+    // below half a unit); this also keeps the sign of -0.0, which `r + r z p` would lose.
+    if x.abs() < f32::from_bits(0x3980_0000) {
+        return (x, 1.0);
     }
     let half = if x < 0.0 { -0.5 } else { 0.5 };
     // The nearest integer to x 2/pi (x 2/pi +- 1/2 truncated); |x 2/pi| < 5,216 fits.

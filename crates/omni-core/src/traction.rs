@@ -22,7 +22,10 @@ pub const GRAVITY: f64 = 9.80665;
 /// least-norm loads (the most even spread) that balance weight and the pitch and roll
 /// moments `sum N_i x_i = -m h ax`, `sum N_i y_i = -m h ay`. A load that would turn
 /// negative means the wheel lifts: it is set to zero and the others carry the rest
-/// (re-solved once without it). Fails for wheels on one line (no tipping stability).
+/// (re-solved once without it). All the wheels that came out negative lift at once, so with
+/// four or more wheels the re-solve can leave out a wheel the exact solution would load,
+/// and then miss a moment it could have balanced (the least-norm loads with none negative
+/// would need an active-set search). Fails for wheels on one line (no tipping stability).
 ///
 /// # Errors
 ///

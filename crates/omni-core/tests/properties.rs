@@ -389,12 +389,18 @@ fn check_load_transfer<const N: usize>(l: &Layout<f64, N>, ax: f64, ay: f64) -> 
     use omni_core::traction::{GRAVITY, LoadTransferModel, drive_shares, traction_limits};
     let (mass, h, mu) = (2.5, 0.06, 0.8);
     let a = Acceleration::new(ax, ay, 0.0);
-    let model = LoadTransferModel::new(l, mass, h, mu).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+    // Wheels nearly on one line (kinematically fine) cannot balance a moment: refused.
+    let Ok(model) = LoadTransferModel::new(l, mass, h, mu) else {
+        return Ok(());
+    };
     let got = model.limits(l, &a);
     let want = traction_limits(l, mass, h, mu, &a).map_err(|e| TestCaseError::fail(format!("{e}")))?;
     close("load-transfer limits", &got, &want, 1e-9)?;
     prop_assert!(got.iter().all(|x| *x >= 0.0));
     let loads = got.component_div(&(drive_shares(l) * mu));
+    // Independent of both: while every wheel carries load, the loads balance the weight and
+    // the pitch and roll moments of the acceleration. (Once wheels lift, one re-solve can
+    // miss a moment the robot could balance, as `normal_loads` says: not checked.)
     if loads.iter().all(|n| *n > 1e-9) {
         let weight = mass * GRAVITY;
         let x: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.x).sum();
@@ -410,8 +416,10 @@ macro_rules! load_transfer_properties {
         proptest! {
             #![proptest_config(ProptestConfig::with_cases(256))]
             #[test]
-            fn $name(l in arb_layout::<f64, $n>(), ax in -80.0f64..80.0, ay in -80.0f64..80.0) {
+            fn $name(l in arb_layout::<f64, $n>(), ax in -80.0f64..80.0, ay in -80.0f64..80.0, gentle in 0.02f64..0.3) {
                 check_load_transfer(&l, ax, ay)?;
+                // Smaller accelerations too, where wheels lift without the robot tipping.
+                check_load_transfer(&l, ax * gentle, ay * gentle)?;
             }
         }
     )*};
@@ -465,19 +473,36 @@ fn f32_sin_cos_against_f64() {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(4096))]
-    /// The same bounds at random points (any f32 in range, so also the tiny and subnormal
-    /// ones), libm's own values beyond |x| = 8192 and NaN for NaN and the infinities.
+    /// The same bounds at random points: `x` uniform in the range, `bits` any f32 from its
+    /// bits (so every binade: the tiny and subnormal ones too). Beyond |x| = 8192 libm's own
+    /// values, NaN for NaN and the infinities, and the tangent is the quotient.
     #[test]
-    fn f32_sin_cos_anywhere(x in -8192.0f32..8192.0, far in any_f32()) {
-        let (a, r) = sin_cos_f32_error(x);
-        prop_assert!(a <= ULP_OF_ONE, "absolute error {:e} at {}", a, x);
-        prop_assert!(x.abs() > core::f32::consts::FRAC_PI_4 || r <= 2.0 * ULP_OF_ONE, "relative error {:e} at {}", r, x);
-        let (s, c) = far.real_sin_cos();
-        if far.is_finite() && far.abs() > 8192.0 {
-            prop_assert!(s.to_bits() == libm::sinf(far).to_bits() && c.to_bits() == libm::cosf(far).to_bits());
-        } else if !far.is_finite() {
-            prop_assert!(s.is_nan() && c.is_nan());
+    fn f32_sin_cos_anywhere(x in -8192.0f32..8192.0, bits in any_f32()) {
+        for x in [x, bits] {
+            let (s, c) = x.real_sin_cos();
+            if x.is_finite() && x.abs() <= 8192.0 {
+                let (a, r) = sin_cos_f32_error(x);
+                prop_assert!(a <= ULP_OF_ONE, "absolute error {:e} at {}", a, x);
+                prop_assert!(x.abs() > core::f32::consts::FRAC_PI_4 || r <= 2.0 * ULP_OF_ONE, "relative error {:e} at {}", r, x);
+            } else if x.is_finite() {
+                prop_assert!(s.to_bits() == libm::sinf(x).to_bits() && c.to_bits() == libm::cosf(x).to_bits());
+            } else {
+                prop_assert!(s.is_nan() && c.is_nan());
+            }
+            let t = x.real_tan();
+            prop_assert!(t.to_bits() == (s / c).to_bits() || (t.is_nan() && (s / c).is_nan()));
         }
-        prop_assert!(far.real_tan().to_bits() == (s / c).to_bits() || (far.real_tan().is_nan() && (s / c).is_nan()));
+    }
+}
+
+/// The sine keeps the sign of zero and is the identity below 2^-12, as IEEE 754 and libm
+/// have it; the cosine of zero is one.
+#[test]
+fn f32_sin_of_zero_and_tiny() {
+    for x in [0.0f32, -0.0, f32::from_bits(1), -f32::from_bits(1), f32::MIN_POSITIVE, 1e-5, -2.4e-4] {
+        let (s, c) = x.real_sin_cos();
+        assert_eq!(s.to_bits(), x.to_bits(), "sin({x:e})");
+        assert_eq!(c.to_bits(), 1.0f32.to_bits(), "cos({x:e})");
+        assert_eq!(s.to_bits(), libm::sinf(x).to_bits(), "libm sin({x:e})");
     }
 }
