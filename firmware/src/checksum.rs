@@ -3,10 +3,11 @@
 //! as the simulator builds it) and on no_std targets (the Cortex-M4F with its FPU's square
 //! root, the Cortex-M0 in software floating point).
 //!
-//! It runs the elementary functions omni-core takes from libm ([`omni_core::Real`]),
-//! builds layouts by the closed-form and the general pseudoinverse, and closes the loop of
-//! the preset controller in three configurations around an ideal rigid-body plant, with a
-//! slipping wheel, a field-relative command, a gyro and a failed motor, hashing every output.
+//! It runs omni-core's elementary functions ([`omni_core::Real`]: its own f32 sine and
+//! cosine, the rest from libm), builds layouts by the closed-form and the general
+//! pseudoinverse, and closes the loop of the preset controller in three configurations
+//! around an ideal rigid-body plant, with a slipping wheel, a field-relative command, a gyro
+//! and a failed motor, hashing every output.
 //!
 //! The same file is compiled into the firmware programs (`firmware/`, `firmware/m0/`), which
 //! print `checksum f32 0x...` and `checksum f64 0x...`, and into the host example
@@ -53,7 +54,7 @@ impl Fnv {
 pub fn checksum<T: Real>() -> u32 {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let mut h = Fnv(0x811c_9dc5);
-    // libm's functions in T's own precision, and the square root.
+    // The elementary functions in T's own precision, and the square root.
     for k in 0..96 {
         let x = c(f64::from(k) * 0.37 - 17.0);
         h.add(x.real_sin());
