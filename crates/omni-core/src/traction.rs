@@ -21,11 +21,12 @@ pub const GRAVITY: f64 = 9.80665;
 /// With more than three wheels the loads are statically indeterminate; this takes the
 /// least-norm loads (the most even spread) that balance weight and the pitch and roll
 /// moments `sum N_i x_i = -m h ax`, `sum N_i y_i = -m h ay`. A load that would turn
-/// negative means the wheel lifts: it is set to zero and the others carry the rest
-/// (re-solved once without it). All the wheels that came out negative lift at once, so with
-/// four or more wheels the re-solve can leave out a wheel the exact solution would load,
-/// and then miss a moment it could have balanced (the least-norm loads with none negative
-/// would need an active-set search). Fails for wheels on one line (no tipping stability).
+/// negative means the wheel lifts: it is set to zero and the others carry the rest, solved
+/// again without it until no load is negative, so that the weight is always carried exactly.
+/// All the wheels that come out negative lift at once, so with four or more wheels a round
+/// can leave out a wheel the exact solution would load, and then miss a moment it could
+/// have balanced (the least-norm loads with none negative would need an active-set
+/// search). Fails for wheels on one line (no tipping stability).
 ///
 /// # Errors
 ///
@@ -86,8 +87,10 @@ fn loads_on<T: Real, const N: usize>(layout: &Layout<T, N>, on_floor: &[bool; N]
         .unwrap_or_else(SVector::zeros)
 }
 
-/// The loads once the wheels whose `loads` came out negative have lifted: re-solved once on
-/// the others, clamped at zero.
+/// The loads once the wheels whose `loads` came out negative have lifted: solved again on
+/// the others, and again while some of those come out negative (every round lifts at least
+/// one wheel, so at most N rounds). The loads then carry the weight exactly; clamping a
+/// negative load instead would make them carry more, and the traction limits too generous.
 fn without_lifted<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     on_floor: &[bool; N],
@@ -95,10 +98,21 @@ fn without_lifted<T: Real, const N: usize>(
     rhs: &Vector3<T>,
 ) -> SVector<T, N> {
     let mut on = *on_floor;
-    for (keep, n) in on.iter_mut().zip(loads.iter()) {
-        *keep = *keep && *n >= T::zero();
+    let mut loads = *loads;
+    for _ in 0..N {
+        let mut lifted = false;
+        for (keep, n) in on.iter_mut().zip(loads.iter()) {
+            if *keep && *n < T::zero() {
+                *keep = false;
+                lifted = true;
+            }
+        }
+        if !lifted {
+            break;
+        }
+        loads = loads_on(layout, &on, rhs);
     }
-    loads_on(layout, &on, rhs).map(|n| real::max(n, T::zero()))
+    loads.map(|n| real::max(n, T::zero()))
 }
 
 /// Least-norm loads on the wheels in `on_floor` meeting the selected `rows` of

@@ -398,11 +398,20 @@ fn check_load_transfer<const N: usize>(l: &Layout<f64, N>, ax: f64, ay: f64) -> 
     close("load-transfer limits", &got, &want, 1e-9)?;
     prop_assert!(got.iter().all(|x| *x >= 0.0));
     let loads = got.component_div(&(drive_shares(l) * mu));
-    // Independent of both: while every wheel carries load, the loads balance the weight and
-    // the pitch and roll moments of the acceleration. (Once wheels lift, one re-solve can
-    // miss a moment the robot could balance, as `normal_loads` says: not checked.)
+    // Independent of both: the wheels carry the weight, no more and no less, also once some
+    // have lifted (unless none is left).
+    let weight = mass * GRAVITY;
+    prop_assert!(
+        (loads.sum() - weight).abs() <= 1e-9 * weight || loads.iter().all(|n| *n == 0.0),
+        "the loads {} carry {} N of a weight of {} N",
+        loads,
+        loads.sum(),
+        weight
+    );
+    // While every wheel carries load, they also balance the pitch and roll moments of the
+    // acceleration. (Once wheels lift, a moment the robot could balance can be missed, as
+    // `normal_loads` says: not checked.)
     if loads.iter().all(|n| *n > 1e-9) {
-        let weight = mass * GRAVITY;
         let x: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.x).sum();
         let y: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.y).sum();
         prop_assert!((loads.sum() - weight).abs() <= 1e-9 * weight);
