@@ -22,11 +22,15 @@ pub const GRAVITY: f64 = 9.80665;
 /// least-norm loads (the most even spread) that balance weight and the pitch and roll
 /// moments `sum N_i x_i = -m h ax`, `sum N_i y_i = -m h ay`. A load that would turn
 /// negative means the wheel lifts: it is set to zero and the others carry the rest, solved
-/// again without it until no load is negative, so that the weight is always carried exactly.
-/// All the wheels that come out negative lift at once, so with four or more wheels a round
-/// can leave out a wheel the exact solution would load, and then miss a moment it could
-/// have balanced (the least-norm loads with none negative would need an active-set
-/// search). Fails for wheels on one line (no tipping stability).
+/// again without it until no load is negative, so that (in `f64`) the weight is carried
+/// exactly. All the wheels that come out negative lift at once, so with four or more wheels
+/// a round can leave out a wheel the exact solution would load, and then miss a moment it
+/// could have balanced (the least-norm loads with none negative would need an active-set
+/// search). Known limit in `f32`: the test of whether the balances can be met (a
+/// determinant above `1e-12` of the scale cubed) is finer than `f32`'s rounding, so with one
+/// or two wheels left it can accept balances they cannot meet, and the loads come out wrong
+/// (a square robot, wheels at +-0.15 m, at 30 m/s^2: 32 N for a weight of 24.5 N). Fails for
+/// wheels on one line (no tipping stability).
 ///
 /// # Errors
 ///
@@ -89,8 +93,9 @@ fn loads_on<T: Real, const N: usize>(layout: &Layout<T, N>, on_floor: &[bool; N]
 
 /// The loads once the wheels whose `loads` came out negative have lifted: solved again on
 /// the others, and again while some of those come out negative (every round lifts at least
-/// one wheel, so at most N rounds). The loads then carry the weight exactly; clamping a
-/// negative load instead would make them carry more, and the traction limits too generous.
+/// one wheel, so at most N rounds). The loads then carry the weight (exactly in `f64`, see
+/// [`normal_loads`] for `f32`); clamping a negative load instead would make them carry
+/// more, and the traction limits too generous.
 fn without_lifted<T: Real, const N: usize>(
     layout: &Layout<T, N>,
     on_floor: &[bool; N],
@@ -221,8 +226,8 @@ impl<T: Real, const N: usize> LoadTransferModel<T, N> {
 
     /// The traction limits (N) during `acceleration` (body frame, the centre of mass's): those
     /// of [`traction_limits`] (up to rounding), and the ones at rest for a non-finite
-    /// `acceleration`. When a wheel lifts, the linear loads already say which: one solve
-    /// without it follows, not the three of [`traction_limits`].
+    /// `acceleration`. When a wheel lifts, the linear loads already say which: the solves
+    /// without it follow, not the first two of [`traction_limits`].
     #[must_use]
     pub fn limits(&self, layout: &Layout<T, N>, acceleration: &Acceleration<T>) -> SVector<T, N> {
         let l = self.at_rest + self.per_acceleration * nalgebra::Vector2::new(acceleration.ax, acceleration.ay);
