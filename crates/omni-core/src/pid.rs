@@ -5,7 +5,9 @@
 //! (no kick when the setpoint jumps) through a first-order filter. The output is limited
 //! in Euclidean norm, so a vector output keeps its direction when it saturates, and the
 //! integrator stops while saturation would make it grow (conditional integration, the
-//! anti-windup that never lets the integral run away).
+//! anti-windup that never lets the integral run away). The tick that reaches the limit
+//! integrates just enough to meet it, so the output is a continuous function of the inputs
+//! and the state.
 
 use nalgebra::SVector;
 
@@ -168,13 +170,21 @@ impl<T: Real, const K: usize> Pid<T, K> {
         }
         self.last_measurement = Some(*measurement);
         let without_integral = error * c.kp + self.derivative * c.kd;
-        let candidate = self.integral + error * (c.ki * dt);
+        let increment = error * (c.ki * dt);
+        let candidate = self.integral + increment;
         let unsaturated = without_integral + candidate;
-        // Integrate unless the output saturates and the integral would push it further
-        // (squared norms: no square root; an overflow to infinity counts as saturated).
+        // Integrate while the output stays within the limit or the integral shrinks. Where
+        // the whole increment would take the output past the limit, integrate the part that
+        // takes it to the limit: the output then meets its limit instead of stopping one
+        // increment short, and it depends continuously on the inputs (an f32 and an f64 loop
+        // that round differently at the limit still agree). Squared norms: an overflow to
+        // infinity counts as saturated.
         let limit2 = c.output_limit * c.output_limit;
         if unsaturated.norm_squared() <= limit2 || candidate.norm_squared() < self.integral.norm_squared() {
             self.integral = candidate;
+        } else {
+            let before = without_integral + self.integral;
+            self.integral += increment * fraction_to_limit(&before, &increment, limit2);
         }
         // The integral alone never needs more than the whole output range.
         let i2 = self.integral.norm_squared();
@@ -188,6 +198,29 @@ impl<T: Real, const K: usize> Pid<T, K> {
             return saturate(&half, c.output_limit);
         }
         saturate(&out, c.output_limit)
+    }
+}
+
+/// The fraction `t` in [0, 1] of the step `d` that takes `p` to the sphere of squared radius
+/// `limit2`: `|p + t d|^2 = limit2`, for `p` inside it and `p + d` outside; 0 when `p` is
+/// already on or outside it, or when the squares overflow (no integration, as before the
+/// limit). The quadratic's positive root in the form without cancellation.
+fn fraction_to_limit<T: Real, const K: usize>(p: &SVector<T, K>, d: &SVector<T, K>, limit2: T) -> T {
+    let (a, b, c) = (d.norm_squared(), p.dot(d), p.norm_squared() - limit2);
+    let discriminant = b * b - a * c;
+    // A NaN in `c` makes the discriminant NaN.
+    if !discriminant.is_finite() || c >= T::zero() {
+        return T::zero();
+    }
+    let root = real::sqrt(discriminant);
+    let t = if b >= T::zero() { -c / (b + root) } else { (root - b) / a };
+    // Rounding may land just outside [0, 1]: the nearer end.
+    if t >= T::one() {
+        T::one()
+    } else if t > T::zero() {
+        t
+    } else {
+        T::zero()
     }
 }
 

@@ -289,6 +289,81 @@ proptest! {
     }
 }
 
+/// The error `s u` (scalar `s > 0` along the unit `u`) at which a PI loop whose integral is
+/// `i` reaches its limit in one update: the positive root of
+/// `|s (kp + ki dt) u + i| = limit`, in closed form.
+fn error_at_limit<const K: usize>(cfg: &PidConfig<f64>, i: &SVector<f64, K>, u: &SVector<f64, K>, dt: f64) -> f64 {
+    let k = cfg.kp + cfg.ki * dt;
+    let (b, c) = (u.dot(i), i.norm_squared() - cfg.output_limit * cfg.output_limit);
+    (-b + (b * b - c).sqrt()) / k
+}
+
+/// A PI loop wound to integral `i` (known in closed form: `warm` updates at error `e0`
+/// within the limit integrate `warm ki dt e0`), then one update at `s u` and one at
+/// `s (1 + eps) u` from that same state: the outputs differ by at most the gains times the
+/// change of error, and past the limit the output meets the limit. Conditional integration
+/// that skips the whole increment at the limit gives a jump of `ki dt |e|` here.
+fn pid_is_continuous_at_the_limit<const K: usize>(
+    cfg: PidConfig<f64>,
+    e0: SVector<f64, K>,
+    u: SVector<f64, K>,
+    warm: usize,
+) -> Result<(), TestCaseError> {
+    let dt = 0.001;
+    let mut pid = Pid::<f64, K>::new(cfg);
+    let zero = SVector::<f64, K>::zeros();
+    for _ in 0..warm {
+        let out = pid.update(&e0, &zero, dt);
+        prop_assume!(out.norm() < cfg.output_limit * (1.0 - 1e-6));
+    }
+    let i = e0 * (cfg.ki * dt * warm as f64);
+    let u = u.normalize();
+    let s = error_at_limit(&cfg, &i, &u, dt);
+    prop_assume!(s > 1e-3);
+    let k = cfg.kp + cfg.ki * dt;
+    for eps in [-1e-9, 1e-9, 1e-6] {
+        let (mut below, mut above) = (pid.clone(), pid.clone());
+        let a = below.update(&(u * s), &zero, dt);
+        let b = above.update(&(u * (s * (1.0 + eps))), &zero, dt);
+        let bound = k * s * eps.abs() + 1e-9 * cfg.output_limit;
+        prop_assert!((a - b).norm() <= bound, "eps {}: |{} - {}| > {}", eps, a, b, bound);
+        prop_assert!(
+            (b.norm() - cfg.output_limit).abs() <= k * s * eps.abs() + 1e-9 * cfg.output_limit,
+            "eps {}: {} at limit {}",
+            eps,
+            b,
+            cfg.output_limit
+        );
+        // The next update at the same error: still at the limit (the integral kept what it
+        // took to get there).
+        let next = above.update(&(u * (s * (1.0 + eps))), &zero, dt);
+        prop_assert!((next.norm() - cfg.output_limit).abs() <= 1e-9 * cfg.output_limit, "fell back to {}", next);
+    }
+    Ok(())
+}
+
+proptest! {
+    #[test]
+    fn pid_is_continuous_where_it_saturates(
+        kp in 0.5f64..50.0,
+        ki in 1.0f64..2000.0,
+        limit in 0.1f64..30.0,
+        towards in prop::array::uniform2(-1.0f64..1.0),
+        wound in 0.0f64..0.95,
+        u in prop::array::uniform2(-1.0f64..1.0),
+        warm in 0usize..200,
+    ) {
+        let cfg = PidConfig::new(kp, ki, 0.0, 0.0, limit).unwrap();
+        prop_assume!(Vector2::from(u).norm() > 1e-3 && Vector2::from(towards).norm() > 1e-3);
+        // The warm-up's last output is (kp + ki dt warm) e0: a fraction `wound` of the limit.
+        let e0 = Vector2::from(towards).normalize() * (wound * limit / (kp + ki * 0.001 * warm as f64));
+        let e0 = [e0.x, e0.y];
+        pid_is_continuous_at_the_limit(cfg, Vector2::from(e0), Vector2::from(u), warm)?;
+        let sign = if u[0] >= 0.0 { 1.0 } else { -1.0 };
+        pid_is_continuous_at_the_limit(cfg, nalgebra::Vector1::new(e0[0]), nalgebra::Vector1::new(sign), warm)?;
+    }
+}
+
 /// Derivative on the measurement: a setpoint step gives no derivative kick.
 #[test]
 fn pid_no_derivative_kick() {
