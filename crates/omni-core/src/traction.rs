@@ -26,11 +26,9 @@ pub const GRAVITY: f64 = 9.80665;
 /// exactly. All the wheels that come out negative lift at once, so with four or more wheels
 /// a round can leave out a wheel the exact solution would load, and then miss a moment it
 /// could have balanced (the least-norm loads with none negative would need an active-set
-/// search). Known limit in `f32`: the test of whether the balances can be met (a
-/// determinant above `1e-12` of the scale cubed) is finer than `f32`'s rounding, so with one
-/// or two wheels left it can accept balances they cannot meet, and the loads come out wrong
-/// (a square robot, wheels at +-0.15 m, at 30 m/s^2: 32 N for a weight of 24.5 N). Fails for
-/// wheels on one line (no tipping stability).
+/// search). In `f32` the weight is carried to the rounding the balances' conditioning
+/// allows (within 1e-3 over the property tests' layouts). Fails for wheels on one line (no
+/// tipping stability).
 ///
 /// # Errors
 ///
@@ -93,8 +91,8 @@ fn loads_on<T: Real, const N: usize>(layout: &Layout<T, N>, on_floor: &[bool; N]
 
 /// The loads once the wheels whose `loads` came out negative have lifted: solved again on
 /// the others, and again while some of those come out negative (every round lifts at least
-/// one wheel, so at most N rounds). The loads then carry the weight (exactly in `f64`, see
-/// [`normal_loads`] for `f32`); clamping a negative load instead would make them carry
+/// one wheel, so at most N rounds). The loads then carry the weight (to rounding);
+/// clamping a negative load instead would make them carry
 /// more, and the traction limits too generous.
 fn without_lifted<T: Real, const N: usize>(
     layout: &Layout<T, N>,
@@ -148,8 +146,17 @@ fn solve_loads<T: Real, const N: usize>(
             }
         }
     }
+    // Solvable when the Gram matrix is far from singular for the scalar's precision: its
+    // determinant against the product of its diagonal (Hadamard's ratio, in [0, 1] and blind
+    // to the units of the rows) above a few thousand rounding errors, and, as before the ratio,
+    // above 1e-12 of the largest entry cubed. With two wheels or one left the matrix is
+    // singular, and rounding leaves a ratio of a few epsilon: in f32 the second test alone
+    // took that for solvable.
     let scale = gram.amax();
-    if gram.determinant().abs() <= scale * scale * scale * nalgebra::convert(1e-12) {
+    let det = gram.determinant().abs();
+    let diagonal = gram.diagonal().product();
+    let ratio_floor = T::default_epsilon() * nalgebra::convert(4096.0);
+    if det <= scale * scale * scale * nalgebra::convert(1e-12) || det <= diagonal * ratio_floor {
         return None;
     }
     Some(b.transpose() * (gram.try_inverse()? * r))

@@ -315,6 +315,37 @@ fn load_transfer() {
     assert!((hard.sum() - 2.5 * GRAVITY).abs() < 1e-9);
 }
 
+/// A square robot (wheels at +-0.15 m, 2.5 kg, centre of mass 0.06 m up) at 30 m/s^2
+/// forward, in closed form: the pitch balance would need -2.75 N on each front wheel, so
+/// they lift, and the rear two (which cannot balance the moment: the robot tips) carry the
+/// weight, 12.26 N each, traction limit 0.8 of it, 9.81 N. In f32 as in f64: before the
+/// Gram matrix's test was tied to the precision, f32 took the singular balances of two wheels
+/// for solvable and gave loads of 32 N and a limit of 12.8 N.
+fn square_robot_tipping_forward<T: omni_core::Real>() {
+    use omni_core::traction::{GRAVITY, LoadTransferModel, normal_loads};
+    let c = |x: f64| nalgebra::convert::<f64, T>(x);
+    let wide = |x: T| nalgebra::try_convert::<T, f64>(x).unwrap();
+    let d = 0.15;
+    let wheels = [(d, d, 90.0), (-d, d, 180.0), (-d, -d, 270.0), (d, -d, 0.0)]
+        .map(|(x, y, a): (f64, f64, f64)| omni_core::Wheel::new(c(x), c(y), c(a.to_radians()), T::zero()));
+    let l = omni_core::Layout::from_wheels(wheels).unwrap();
+    let a = omni_core::Acceleration::new(c(30.0), T::zero(), T::zero());
+    let weight = 2.5 * GRAVITY;
+    let loads = normal_loads(&l, c(2.5), c(0.06), &a).unwrap();
+    let limits = LoadTransferModel::new(&l, c(2.5), c(0.06), c(0.8)).unwrap().limits(&l, &a);
+    for (k, (n, f)) in loads.iter().zip(limits.iter()).enumerate() {
+        let (want_n, want_f) = if k == 0 || k == 3 { (0.0, 0.0) } else { (weight / 2.0, 0.8 * weight / 2.0) };
+        assert!((wide(*n) - want_n).abs() <= 1e-5 * weight, "wheel {k}: load {n}, want {want_n}");
+        assert!((wide(*f) - want_f).abs() <= 1e-5 * weight, "wheel {k}: limit {f}, want {want_f}");
+    }
+}
+
+#[test]
+fn square_robot_tipping_forward_f32_and_f64() {
+    square_robot_tipping_forward::<f32>();
+    square_robot_tipping_forward::<f64>();
+}
+
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
     /// Whatever the command and the measurements, the step never exceeds a limit and never

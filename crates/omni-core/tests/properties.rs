@@ -384,25 +384,55 @@ proptest! {
 
 /// The load-transfer model's traction limits are those of `traction_limits` (which solves
 /// for the loads from scratch), also when wheels lift; and while every wheel carries load,
-/// the loads balance the weight and the pitch and roll moments of the acceleration.
-fn check_load_transfer<const N: usize>(l: &Layout<f64, N>, ax: f64, ay: f64) -> Result<(), TestCaseError> {
+/// the loads balance the weight and the pitch and roll moments of the acceleration. In `T`
+/// (the layout `l` rounded to it), against the `f64` solve and the closed-form balances:
+/// relative tolerance `tol` (1e-9 for `f64`; for `f32`, whose rounding the loads' solve
+/// amplifies by the conditioning of the balances, see `f32_tolerance`). In `f32` the limits
+/// are compared only while the `f64` loads keep every wheel clear of lifting (near a wheel's
+/// lift-off the two may lift different wheels for a tick).
+fn check_load_transfer<T: Real, const N: usize>(
+    l: &Layout<f64, N>,
+    ax: f64,
+    ay: f64,
+    tol: f64,
+) -> Result<(), TestCaseError> {
     use omni_core::traction::{GRAVITY, LoadTransferModel, drive_shares, traction_limits};
+    let c = |x: f64| nalgebra::convert::<f64, T>(x);
     let (mass, h, mu) = (2.5, 0.06, 0.8);
-    let a = Acceleration::new(ax, ay, 0.0);
-    // Wheels nearly on one line (kinematically fine) cannot balance a moment: refused.
-    let Ok(model) = LoadTransferModel::new(l, mass, h, mu) else {
+    let wheels = l.wheels().map(|w| Wheel::new(c(w.position.x), c(w.position.y), c(w.drive_angle), c(w.roller_angle)));
+    let Ok(lt) = Layout::from_wheels(wheels) else {
         return Ok(());
     };
-    let got = model.limits(l, &a);
-    let want = traction_limits(l, mass, h, mu, &a).map_err(|e| TestCaseError::fail(format!("{e}")))?;
-    close("load-transfer limits", &got, &want, 1e-9)?;
+    // The same layout as exactly as `T` holds it, in f64 for the oracles.
+    let wide = lt.wheels().map(|w| {
+        let f = |x: T| nalgebra::try_convert::<T, f64>(x).unwrap_or(f64::NAN);
+        Wheel::new(f(w.position.x), f(w.position.y), f(w.drive_angle), f(w.roller_angle))
+    });
+    let Ok(l) = Layout::from_wheels(wide) else {
+        return Ok(()); // at the edge of the layouts accepted, rounding moved it past
+    };
+    let (ax, ay) =
+        (nalgebra::try_convert::<T, f64>(c(ax)).unwrap_or(ax), nalgebra::try_convert::<T, f64>(c(ay)).unwrap_or(ay));
+    // Wheels nearly on one line (kinematically fine) cannot balance a moment: refused.
+    let Ok(model) = LoadTransferModel::new(&lt, c(mass), c(h), c(mu)) else {
+        return Ok(());
+    };
+    let got = model.limits(&lt, &Acceleration::new(c(ax), c(ay), T::zero()));
+    let got: SVector<f64, N> = got.map(|x| nalgebra::try_convert::<T, f64>(x).unwrap_or(f64::NAN));
+    let a = Acceleration::new(ax, ay, 0.0);
+    let want = traction_limits(&l, mass, h, mu, &a).map_err(|e| TestCaseError::fail(format!("{e}")))?;
+    let shares = drive_shares(&l) * mu;
+    let weight = mass * GRAVITY;
+    let clear = want.component_div(&shares).iter().all(|n| *n > 0.01 * weight);
+    if tol <= 1e-9 || clear {
+        close("load-transfer limits", &got, &want, tol)?;
+    }
     prop_assert!(got.iter().all(|x| *x >= 0.0));
-    let loads = got.component_div(&(drive_shares(l) * mu));
+    let loads = got.component_div(&shares);
     // Independent of both: the wheels carry the weight, no more and no less, also once some
     // have lifted (unless none is left).
-    let weight = mass * GRAVITY;
     prop_assert!(
-        (loads.sum() - weight).abs() <= 1e-9 * weight || loads.iter().all(|n| *n == 0.0),
+        (loads.sum() - weight).abs() <= tol * weight || loads.iter().all(|n| *n == 0.0),
         "the loads {} carry {} N of a weight of {} N",
         loads,
         loads.sum(),
@@ -411,11 +441,18 @@ fn check_load_transfer<const N: usize>(l: &Layout<f64, N>, ax: f64, ay: f64) -> 
     // While every wheel carries load, they also balance the pitch and roll moments of the
     // acceleration. (Once wheels lift, a moment the robot could balance can be missed, as
     // `normal_loads` says: not checked.)
-    if loads.iter().all(|n| *n > 1e-9) {
+    if loads.iter().all(|n| *n > tol * weight) {
         let x: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.x).sum();
         let y: f64 = l.wheels().iter().zip(loads.iter()).map(|(w, n)| n * w.position.y).sum();
-        prop_assert!((loads.sum() - weight).abs() <= 1e-9 * weight);
-        prop_assert!((x + mass * h * ax).abs() <= 1e-9 * weight && (y + mass * h * ay).abs() <= 1e-9 * weight);
+        let arm = l.wheels().iter().map(|w| w.position.norm()).fold(0.0, f64::max);
+        prop_assert!(
+            (x + mass * h * ax).abs() <= tol * weight * arm && (y + mass * h * ay).abs() <= tol * weight * arm,
+            "moments {} and {} N m, want {} and {}",
+            x,
+            y,
+            -mass * h * ax,
+            -mass * h * ay
+        );
     }
     Ok(())
 }
@@ -426,13 +463,19 @@ macro_rules! load_transfer_properties {
             #![proptest_config(ProptestConfig::with_cases(256))]
             #[test]
             fn $name(l in arb_layout::<f64, $n>(), ax in -80.0f64..80.0, ay in -80.0f64..80.0, gentle in 0.02f64..0.3) {
-                check_load_transfer(&l, ax, ay)?;
-                // Smaller accelerations too, where wheels lift without the robot tipping.
-                check_load_transfer(&l, ax * gentle, ay * gentle)?;
+                for k in [1.0, gentle] {
+                    // Smaller accelerations too, where wheels lift without the robot tipping.
+                    check_load_transfer::<f64, $n>(&l, ax * k, ay * k, 1e-9)?;
+                    check_load_transfer::<f32, $n>(&l, ax * k, ay * k, F32_LOADS)?;
+                }
             }
         }
     )*};
 }
+
+/// The relative tolerance of the `f32` loads: 2^-23 amplified by the conditioning the
+/// load-transfer model accepts.
+const F32_LOADS: f64 = 1e-3;
 
 load_transfer_properties! {
     load_transfer_n3: 3;
