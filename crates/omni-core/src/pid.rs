@@ -5,9 +5,9 @@
 //! (no kick when the setpoint jumps) through a first-order filter. The output is limited
 //! in Euclidean norm, so a vector output keeps its direction when it saturates, and the
 //! integrator stops while saturation would make it grow (conditional integration, the
-//! anti-windup that never lets the integral run away). The tick that reaches the limit
-//! integrates just enough to meet it, so the output is a continuous function of the inputs
-//! and the state.
+//! anti-windup that never lets the integral run away). A tick whose whole increment would
+//! break that integrates the part that does not (the tick that reaches the limit meets
+//! it), so the output is a continuous function of the inputs and the state.
 
 use nalgebra::SVector;
 
@@ -173,18 +173,19 @@ impl<T: Real, const K: usize> Pid<T, K> {
         let increment = error * (c.ki * dt);
         let candidate = self.integral + increment;
         let unsaturated = without_integral + candidate;
-        // Integrate while the output stays within the limit or the integral shrinks. Where
-        // the whole increment would take the output past the limit, integrate the part that
-        // takes it to the limit: the output then meets its limit instead of stopping one
-        // increment short, and it depends continuously on the inputs (an f32 and an f64 loop
-        // that round differently at the limit still agree). Squared norms: an overflow to
-        // infinity counts as saturated.
+        // Integrate while the output stays within the limit (or, once beyond it, does not
+        // grow) or the integral does not grow; where the whole increment would break both,
+        // integrate the part that keeps one of them. The tick that reaches the limit then
+        // meets it instead of stopping one increment short, and the output depends
+        // continuously on the inputs and the state (an f32 and an f64 loop that round
+        // differently at the limit still agree). Squared norms: an overflow to infinity
+        // counts as saturated.
         let limit2 = c.output_limit * c.output_limit;
         if unsaturated.norm_squared() <= limit2 || candidate.norm_squared() < self.integral.norm_squared() {
             self.integral = candidate;
         } else {
             let before = without_integral + self.integral;
-            self.integral += increment * fraction_to_limit(&before, &increment, limit2);
+            self.integral += increment * admissible_fraction(&before, &self.integral, &increment, limit2);
         }
         // The integral alone never needs more than the whole output range.
         let i2 = self.integral.norm_squared();
@@ -201,24 +202,45 @@ impl<T: Real, const K: usize> Pid<T, K> {
     }
 }
 
-/// The fraction `t` in [0, 1] of the step `d` that takes `p` to the sphere of squared radius
-/// `limit2`: `|p + t d|^2 = limit2`, for `p` inside it and `p + d` outside; 0 when `p` is
-/// already on or outside it, or when the squares overflow (no integration, as before the
-/// limit). The quadratic's positive root in the form without cancellation.
-fn fraction_to_limit<T: Real, const K: usize>(p: &SVector<T, K>, d: &SVector<T, K>, limit2: T) -> T {
-    let (a, b, c) = (d.norm_squared(), p.dot(d), p.norm_squared() - limit2);
-    let discriminant = b * b - a * c;
-    // A NaN in `c` makes the discriminant NaN.
-    if !discriminant.is_finite() || c >= T::zero() {
+/// The largest fraction `s` in [0, 1] of the integral's increment `d` that anti-windup
+/// admits, for an output `p` before the increment, an integral `i` and the squared limit
+/// `limit2`: the output `p + s d` stays within the limit (from beyond it: does not grow), or
+/// the integral `i + s d` does not grow. Each condition holds on an interval of `s` from 0
+/// (a line meets a ball in one segment), so the admitted fractions end at the larger of the
+/// two ends, and both ends are continuous in `p`, `i` and `d`. 0 for no increment, and when
+/// the squares overflow.
+fn admissible_fraction<T: Real, const K: usize>(
+    p: &SVector<T, K>,
+    i: &SVector<T, K>,
+    d: &SVector<T, K>,
+    limit2: T,
+) -> T {
+    let a = d.norm_squared();
+    if !(a > T::zero() && a.is_finite()) {
         return T::zero();
     }
-    let root = real::sqrt(discriminant);
-    let t = if b >= T::zero() { -c / (b + root) } else { (root - b) / a };
-    // Rounding may land just outside [0, 1]: the nearer end.
-    if t >= T::one() {
+    let (b, c) = (p.dot(d), p.norm_squared() - limit2);
+    let two: T = nalgebra::convert(2.0);
+    // Where `p + s d` leaves the ball of the limit: the positive root of
+    // `a s^2 + 2 b s + c = 0`, in the form without cancellation; from outside the ball, where
+    // `|p + s d|` is back to `|p|`.
+    let discriminant = b * b - a * c;
+    let output = if c >= T::zero() {
+        -two * b / a
+    } else if !discriminant.is_finite() {
+        T::zero()
+    } else {
+        let root = real::sqrt(discriminant);
+        if b >= T::zero() { -c / (b + root) } else { (root - b) / a }
+    };
+    // Where `|i + s d|` is back to `|i|`.
+    let integral = -two * i.dot(d) / a;
+    let s = real::max(output, integral);
+    // Beyond [0, 1] the nearer end; a NaN (from the squares' overflow) gives 0.
+    if s >= T::one() {
         T::one()
-    } else if t > T::zero() {
-        t
+    } else if s > T::zero() {
+        s
     } else {
         T::zero()
     }

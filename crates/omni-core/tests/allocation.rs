@@ -289,20 +289,24 @@ proptest! {
     }
 }
 
-/// The error `s u` (scalar `s > 0` along the unit `u`) at which a PI loop whose integral is
-/// `i` reaches its limit in one update: the positive root of
-/// `|s (kp + ki dt) u + i| = limit`, in closed form.
-fn error_at_limit<const K: usize>(cfg: &PidConfig<f64>, i: &SVector<f64, K>, u: &SVector<f64, K>, dt: f64) -> f64 {
+/// The errors `s u` (scalars `s > 0` along the unit `u`) at which one update of a PI loop
+/// whose integral is `i` changes between integrating all of its increment and integrating
+/// part of it, in closed form: where the unsaturated output `s (kp + ki dt) u + i` crosses
+/// the limit (both roots of the quadratic: leaving the ball, and entering it from beyond),
+/// and where the integral `i + s ki dt u` comes back to the norm of `i`.
+fn boundaries<const K: usize>(cfg: &PidConfig<f64>, i: &SVector<f64, K>, u: &SVector<f64, K>, dt: f64) -> [f64; 3] {
     let k = cfg.kp + cfg.ki * dt;
     let (b, c) = (u.dot(i), i.norm_squared() - cfg.output_limit * cfg.output_limit);
-    (-b + (b * b - c).sqrt()) / k
+    let root = (b * b - c).sqrt();
+    [(-b + root) / k, (-b - root) / k, -2.0 * b / (cfg.ki * dt)]
 }
 
 /// A PI loop wound to integral `i` (known in closed form: `warm` updates at error `e0`
-/// within the limit integrate `warm ki dt e0`), then one update at `s u` and one at
-/// `s (1 + eps) u` from that same state: the outputs differ by at most the gains times the
-/// change of error, and past the limit the output meets the limit. Conditional integration
-/// that skips the whole increment at the limit gives a jump of `ki dt |e|` here.
+/// within the limit integrate `warm ki dt e0`), then, at each of its `boundaries` `s u`, one
+/// update at `s (1 - eps) u` and one at `s (1 + eps) u` from that same state: the outputs
+/// differ by at most the gains times the change of error. Where the output leaves the limit
+/// it meets the limit, and stays there on the next update at the same error. Conditional
+/// integration that skips the whole increment at the limit jumps by `ki dt |e|` there.
 fn pid_is_continuous_at_the_limit<const K: usize>(
     cfg: PidConfig<f64>,
     e0: SVector<f64, K>,
@@ -318,26 +322,45 @@ fn pid_is_continuous_at_the_limit<const K: usize>(
     }
     let i = e0 * (cfg.ki * dt * warm as f64);
     let u = u.normalize();
-    let s = error_at_limit(&cfg, &i, &u, dt);
-    prop_assume!(s > 1e-3);
     let k = cfg.kp + cfg.ki * dt;
-    for eps in [-1e-9, 1e-9, 1e-6] {
-        let (mut below, mut above) = (pid.clone(), pid.clone());
-        let a = below.update(&(u * s), &zero, dt);
-        let b = above.update(&(u * (s * (1.0 + eps))), &zero, dt);
-        let bound = k * s * eps.abs() + 1e-9 * cfg.output_limit;
-        prop_assert!((a - b).norm() <= bound, "eps {}: |{} - {}| > {}", eps, a, b, bound);
-        prop_assert!(
-            (b.norm() - cfg.output_limit).abs() <= k * s * eps.abs() + 1e-9 * cfg.output_limit,
-            "eps {}: {} at limit {}",
-            eps,
-            b,
-            cfg.output_limit
-        );
-        // The next update at the same error: still at the limit (the integral kept what it
-        // took to get there).
-        let next = above.update(&(u * (s * (1.0 + eps))), &zero, dt);
-        prop_assert!((next.norm() - cfg.output_limit).abs() <= 1e-9 * cfg.output_limit, "fell back to {}", next);
+    for (which, s) in boundaries(&cfg, &i, &u, dt).into_iter().enumerate() {
+        if !(s > 1e-3 && s < 1e6) {
+            continue; // no such boundary on this ray, or too near zero error
+        }
+        for eps in [1e-9, 1e-6] {
+            let (mut below, mut above) = (pid.clone(), pid.clone());
+            let a = below.update(&(u * (s * (1.0 - eps))), &zero, dt);
+            let b = above.update(&(u * (s * (1.0 + eps))), &zero, dt);
+            let bound = 2.0 * k * s * eps + 1e-9 * cfg.output_limit;
+            prop_assert!(
+                (a - b).norm() <= bound,
+                "boundary {} at {}, eps {}: |{} - {}| > {}",
+                which,
+                s,
+                eps,
+                a,
+                b,
+                bound
+            );
+            if which == 0 {
+                let off = (b.norm() - cfg.output_limit).abs();
+                prop_assert!(
+                    off <= 2.0 * k * s * eps + 1e-9 * cfg.output_limit,
+                    "eps {}: {} at limit {}",
+                    eps,
+                    b,
+                    cfg.output_limit
+                );
+                // The next update at the same error: still at the limit (the integral kept what
+                // it took to get there).
+                let next = above.update(&(u * (s * (1.0 + eps))), &zero, dt);
+                prop_assert!(
+                    (next.norm() - cfg.output_limit).abs() <= 1e-9 * cfg.output_limit,
+                    "fell back to {}",
+                    next
+                );
+            }
+        }
     }
     Ok(())
 }
@@ -357,10 +380,9 @@ proptest! {
         prop_assume!(Vector2::from(u).norm() > 1e-3 && Vector2::from(towards).norm() > 1e-3);
         // The warm-up's last output is (kp + ki dt warm) e0: a fraction `wound` of the limit.
         let e0 = Vector2::from(towards).normalize() * (wound * limit / (kp + ki * 0.001 * warm as f64));
-        let e0 = [e0.x, e0.y];
-        pid_is_continuous_at_the_limit(cfg, Vector2::from(e0), Vector2::from(u), warm)?;
+        pid_is_continuous_at_the_limit(cfg, e0, Vector2::from(u), warm)?;
         let sign = if u[0] >= 0.0 { 1.0 } else { -1.0 };
-        pid_is_continuous_at_the_limit(cfg, nalgebra::Vector1::new(e0[0]), nalgebra::Vector1::new(sign), warm)?;
+        pid_is_continuous_at_the_limit(cfg, nalgebra::Vector1::new(e0.x), nalgebra::Vector1::new(sign), warm)?;
     }
 }
 
