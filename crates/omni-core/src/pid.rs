@@ -185,7 +185,12 @@ impl<T: Real, const K: usize> Pid<T, K> {
             self.integral = candidate;
         } else {
             let before = without_integral + self.integral;
-            self.integral += increment * admissible_fraction(&before, &self.integral, &increment, limit2);
+            let s = admissible_fraction(&before, &self.integral, &increment, limit2);
+            // Only a finite increment is ever admitted: an overflowed one would turn the
+            // integral into NaN (infinity times zero) for good.
+            if s > T::zero() {
+                self.integral += increment * s;
+            }
         }
         // The integral alone never needs more than the whole output range.
         let i2 = self.integral.norm_squared();

@@ -227,6 +227,33 @@ fn pid_with_an_error_of_1e20_gives_its_limit() {
     assert!((out.x - 8.0).abs() < 1e-5 && out.y == 0.0, "{out}");
 }
 
+/// A sample whose integral increment overflows (an error of 6e38 in f32; a `dt` of 1e300 in
+/// f64) saturates the output and integrates nothing: the next, ordinary updates give what
+/// a fresh loop gives (an overflowed increment times a zero fraction once made the
+/// integral NaN for good).
+#[test]
+fn pid_forgets_an_overflowing_sample() {
+    let cfg = PidConfig::pi_with_time_constant(0.04f32, 8.0).unwrap();
+    let (mut pid, mut fresh) = (Pid::<f32, 1>::new(cfg), Pid::<f32, 1>::new(cfg));
+    let out = pid.update(&Vector1::new(3e38), &Vector1::new(-3e38), 0.001);
+    assert!((out.x - 8.0).abs() < 1e-5, "{out}");
+    for e in [0.1f32, -0.3, 0.05] {
+        let (a, b) = (
+            pid.update(&Vector1::new(e), &Vector1::zeros(), 0.001),
+            fresh.update(&Vector1::new(e), &Vector1::zeros(), 0.001),
+        );
+        assert_eq!(a, b, "error {e}");
+    }
+    let cfg = PidConfig::pi_with_time_constant(0.04f64, 8.0).unwrap();
+    let (mut pid, mut fresh) = (Pid::<f64, 2>::new(cfg), Pid::<f64, 2>::new(cfg));
+    let out = pid.update(&Vector2::new(1.0, -2.0), &Vector2::zeros(), 1e300);
+    assert!((out.norm() - 8.0).abs() < 1e-9, "{out}");
+    for e in [0.1, -0.3, 0.05] {
+        let v = Vector2::new(e, 2.0 * e);
+        assert_eq!(pid.update(&v, &Vector2::zeros(), 0.001), fresh.update(&v, &Vector2::zeros(), 0.001), "error {e}");
+    }
+}
+
 /// Rollers at `gamma` pass only `cos(gamma)` of the contact's friction along the drive
 /// direction: mecanum wheels' traction limits are `mu N / sqrt 2`, omni wheels' `mu N`.
 #[test]
