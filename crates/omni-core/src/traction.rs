@@ -27,8 +27,11 @@ pub const GRAVITY: f64 = 9.80665;
 /// a round can leave out a wheel the exact solution would load, and then miss a moment it
 /// could have balanced (the least-norm loads with none negative would need an active-set
 /// search). In `f32` the weight is carried to the rounding the balances' conditioning
-/// allows (within 1e-3 over the property tests' layouts). Fails for wheels on one line (no
-/// tipping stability).
+/// allows (within 1e-3 over the property tests' layouts); balances of wheels nearly on one
+/// line (the Gram matrix's Hadamard ratio below 4,096 epsilon, 4.9e-4) count as
+/// unsolvable, so where f64 still solves them f32 can refuse a layout
+/// ([`Error::RankDeficient`]) or, once wheels lift, load other wheels. Fails for wheels on
+/// one line (no tipping stability).
 ///
 /// # Errors
 ///

@@ -387,9 +387,12 @@ proptest! {
 /// the loads balance the weight and the pitch and roll moments of the acceleration. In `T`
 /// (the layout `l` rounded to it), against the `f64` solve and the closed-form balances:
 /// relative tolerance `tol` (1e-9 for `f64`; for `f32`, whose rounding the loads' solve
-/// amplifies by the conditioning of the balances, see `f32_tolerance`). In `f32` the limits
-/// are compared only while the `f64` loads keep every wheel clear of lifting (near a wheel's
-/// lift-off the two may lift different wheels for a tick).
+/// amplifies by the conditioning of the balances, see `F32_LOADS`). In `f32` the limits
+/// are compared only while the `f64` loads keep every wheel clear of lifting: near a wheel's
+/// lift-off the two may lift different wheels for a tick, and once wheels lift, f32 refuses
+/// the balances of nearly collinear wheels (Hadamard ratio below 4.9e-4) that f64 still
+/// solves, and may then load other wheels (by up to half the weight on this strategy's
+/// layouts, none of them a preset's).
 fn check_load_transfer<T: Real, const N: usize>(
     l: &Layout<f64, N>,
     ax: f64,
