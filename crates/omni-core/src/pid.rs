@@ -173,15 +173,19 @@ impl<T: Real, const K: usize> Pid<T, K> {
         let increment = error * (c.ki * dt);
         let candidate = self.integral + increment;
         let unsaturated = without_integral + candidate;
-        // Integrate while the output stays within the limit (or, once beyond it, does not
-        // grow) or the integral does not grow; where the whole increment would break both,
-        // integrate the part that keeps one of them. The tick that reaches the limit then
-        // meets it instead of stopping one increment short, and the output depends
-        // continuously on the inputs and the state (an f32 and an f64 loop that round
-        // differently at the limit still agree). Squared norms: an overflow to infinity
-        // counts as saturated.
+        // Integrate while the output stays within the limit (or, less than one increment
+        // beyond it, does not grow) or the integral does not grow; where the whole increment
+        // would break both, integrate the part that keeps one of them. The tick that reaches
+        // the limit then meets it instead of stopping one increment short, and the output
+        // depends continuously on the inputs and the state (an f32 and an f64 loop that
+        // round differently at the limit still agree). Squared norms: an overflow to
+        // infinity counts as saturated; an increment that overflowed is never integrated
+        // (with a limit beyond the square root of the largest number, its square overflows
+        // too).
         let limit2 = c.output_limit * c.output_limit;
-        if unsaturated.norm_squared() <= limit2 || candidate.norm_squared() < self.integral.norm_squared() {
+        let whole = all_finite(&candidate)
+            && (unsaturated.norm_squared() <= limit2 || candidate.norm_squared() < self.integral.norm_squared());
+        if whole {
             self.integral = candidate;
         } else {
             let before = without_integral + self.integral;
@@ -192,10 +196,14 @@ impl<T: Real, const K: usize> Pid<T, K> {
                 self.integral += increment * s;
             }
         }
-        // The integral alone never needs more than the whole output range.
+        // The integral alone never needs more than the whole output range (measured without
+        // squares when they overflow: a huge integral, or a limit whose square is infinite).
         let i2 = self.integral.norm_squared();
-        if i2 > limit2 {
-            self.integral *= c.output_limit / real::sqrt(i2);
+        if i2 > limit2 || !limit2.is_finite() {
+            let n = real::norm_robust(&self.integral);
+            if n > c.output_limit {
+                self.integral *= c.output_limit / n;
+            }
         }
         let out = without_integral + self.integral;
         if !all_finite(&out) {
@@ -209,11 +217,13 @@ impl<T: Real, const K: usize> Pid<T, K> {
 
 /// The largest fraction `s` in [0, 1] of the integral's increment `d` that anti-windup
 /// admits, for an output `p` before the increment, an integral `i` and the squared limit
-/// `limit2`: the output `p + s d` stays within the limit (from beyond it: does not grow), or
-/// the integral `i + s d` does not grow. Each condition holds on an interval of `s` from 0
-/// (a line meets a ball in one segment), so the admitted fractions end at the larger of the
-/// two ends, and both ends are continuous in `p`, `i` and `d`. 0 for no increment, and when
-/// the squares overflow.
+/// `limit2`: the output `p + s d` stays within the limit (from beyond it: does not grow, and
+/// only as far as one increment beyond it, tapering to nothing there, so that a derivative
+/// term holding the output beyond the limit cannot wind the integral up), or the integral
+/// `i + s d` does not grow. Each condition holds on an interval of `s` from 0 (a line meets
+/// a ball in one segment), so the admitted fractions end at the larger of the two ends, and
+/// both ends are continuous in `p`, `i` and `d`. 0 for no increment, and when the squares
+/// overflow.
 fn admissible_fraction<T: Real, const K: usize>(
     p: &SVector<T, K>,
     i: &SVector<T, K>,
@@ -231,7 +241,9 @@ fn admissible_fraction<T: Real, const K: usize>(
     // `|p + s d|` is back to `|p|`.
     let discriminant = b * b - a * c;
     let output = if c >= T::zero() {
-        -two * b / a
+        // |p + s d| <= |p| up to s = -2b/a; the taper: 1 at the limit, 0 one |d| beyond it.
+        let (step, beyond) = (real::sqrt(a), real::sqrt(p.norm_squared()) - real::sqrt(limit2));
+        real::min(-two * b / a, (step - beyond) / step)
     } else if !discriminant.is_finite() {
         T::zero()
     } else {

@@ -386,6 +386,31 @@ proptest! {
     }
 }
 
+/// A derivative term that holds the output beyond its limit does not wind the integral up:
+/// the measurement ramps at 40/s for 5 s with the error held at +0.1 (kd 0.5 times -40 puts
+/// the output at -8, the limit), then stops. The output is at once what the small error
+/// asks (kp e plus what 5 s at the limit may integrate, less than 0.5), and it follows the
+/// error's reversal at once. Integrating while the output came back towards the limit from
+/// beyond it, without bound, wound the integral up to the whole limit: 8 after the ramp,
+/// 3,900 ticks to follow the reversal.
+#[test]
+fn pid_derivative_beyond_the_limit_does_not_wind_up() {
+    let cfg = PidConfig::new(2.0, 20.0, 0.5, 0.0, 8.0).unwrap();
+    let mut pid = Pid::<f64, 1>::new(cfg);
+    let dt = 0.001;
+    let mut m = 0.0;
+    for _ in 0..5000 {
+        m += 40.0 * dt;
+        let out = pid.update(&nalgebra::Vector1::new(m + 0.1), &nalgebra::Vector1::new(m), dt);
+        assert!(out.x <= -8.0 + 1e-9 || out.x.abs() <= 8.0, "{}", out.x);
+    }
+    let _ = pid.update(&nalgebra::Vector1::new(m + 0.1), &nalgebra::Vector1::new(m), dt); // the derivative settles
+    let after = pid.update(&nalgebra::Vector1::new(m + 0.1), &nalgebra::Vector1::new(m), dt);
+    assert!(after.x.abs() < 0.5, "wound up: {} after the ramp", after.x);
+    let reversed = pid.update(&nalgebra::Vector1::new(m - 0.1), &nalgebra::Vector1::new(m), dt);
+    assert!(reversed.x < 0.0, "{} for an error of -0.1", reversed.x);
+}
+
 /// Derivative on the measurement: a setpoint step gives no derivative kick.
 #[test]
 fn pid_no_derivative_kick() {

@@ -244,6 +244,25 @@ fn pid_forgets_an_overflowing_sample() {
         );
         assert_eq!(a, b, "error {e}");
     }
+    // Without a limit (`f32::MAX`, whose square overflows): the same.
+    let cfg = PidConfig::pi_with_time_constant(0.04f32, f32::MAX).unwrap();
+    let (mut pid, mut fresh) = (Pid::<f32, 1>::new(cfg), Pid::<f32, 1>::new(cfg));
+    let out = pid.update(&Vector1::new(3e38), &Vector1::zeros(), 1.0);
+    assert!(out.x.is_finite(), "{out}");
+    for e in [0.1f32, -0.3, 0.05] {
+        let (a, b) = (
+            pid.update(&Vector1::new(e), &Vector1::zeros(), 0.001),
+            fresh.update(&Vector1::new(e), &Vector1::zeros(), 0.001),
+        );
+        assert_eq!(a, b, "error {e}, no limit");
+    }
+    // A limit of 1e200 (its square overflows) and a finite increment beyond it: the integral
+    // stays within the limit.
+    let cfg = PidConfig::pi_with_time_constant(0.04f64, 1e200).unwrap();
+    let mut pid = Pid::<f64, 2>::new(cfg);
+    let _ = pid.update(&Vector2::new(1.0, -2.0), &Vector2::zeros(), 1e300);
+    let out = pid.update(&Vector2::zeros(), &Vector2::zeros(), 0.001);
+    assert!(out.x.hypot(out.y) <= 1e200 * (1.0 + 1e-12), "{out}"); // (norm() would square)
     let cfg = PidConfig::pi_with_time_constant(0.04f64, 8.0).unwrap();
     let (mut pid, mut fresh) = (Pid::<f64, 2>::new(cfg), Pid::<f64, 2>::new(cfg));
     let out = pid.update(&Vector2::new(1.0, -2.0), &Vector2::zeros(), 1e300);
