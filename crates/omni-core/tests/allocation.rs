@@ -386,6 +386,50 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+    /// With a derivative gain too (kd > 0, the output can start beyond the limit with the
+    /// increment pointing back): after a measurement ramp of random length and rate at error
+    /// `e0`, one more update from that state, at the ramp's next measurement, for each of
+    /// 20,001 errors across three times the limit's range. Neighbouring outputs differ by at
+    /// most twice the gains times the step of the error (the integral's fraction moves the
+    /// output at most as fast as the error does, once more where it tapers beyond the
+    /// limit); a jump of the integral, at any boundary, is far larger.
+    #[test]
+    fn pid_with_a_derivative_is_continuous(
+        kp in 0.5f64..30.0,
+        ki in 1.0f64..2000.0,
+        kd in 0.01f64..1.0,
+        limit in 0.5f64..20.0,
+        rate in -40.0f64..40.0,
+        e0 in -2.0f64..2.0,
+        ramp in 0usize..1500,
+    ) {
+        let dt = 0.001;
+        let cfg = PidConfig::new(kp, ki, kd, 0.0, limit).unwrap();
+        let mut pid = Pid::<f64, 1>::new(cfg);
+        let mut m = 0.0;
+        for _ in 0..=ramp {
+            m += rate * dt;
+            let _ = pid.update(&nalgebra::Vector1::new(m + e0), &nalgebra::Vector1::new(m), dt);
+        }
+        m += rate * dt;
+        let span = 3.0 * limit / kp;
+        let n = 20_000;
+        let step = 2.0 * span / f64::from(n);
+        let bound = 2.0 * (kp + ki * dt) * step + 1e-9 * limit;
+        let mut last: Option<f64> = None;
+        for k in 0..=n {
+            let e = -span + step * f64::from(k);
+            let out = pid.clone().update(&nalgebra::Vector1::new(m + e), &nalgebra::Vector1::new(m), dt).x;
+            if let Some(prev) = last {
+                prop_assert!((out - prev).abs() <= bound, "at error {}: {} after {} (bound {})", e, out, prev, bound);
+            }
+            last = Some(out);
+        }
+    }
+}
+
 /// A derivative term that holds the output beyond its limit does not wind the integral up:
 /// the measurement ramps at 40/s for 5 s with the error held at +0.1 (kd 0.5 times -40 puts
 /// the output at -8, the limit), then stops. The output is at once what the small error
