@@ -37,6 +37,11 @@ pub enum SimError {
         /// omni-core's error.
         source: omni_core::Error,
     },
+    /// The run was stopped by its progress callback ([`crate::run::run_until`]) before the end.
+    Cancelled {
+        /// Simulated time reached, s.
+        at: f64,
+    },
 }
 
 impl SimError {
@@ -59,6 +64,7 @@ impl fmt::Display for SimError {
             SimError::Io { path, source } => write!(f, "{}: {source}", path.display()),
             SimError::Invalid { field, message } => write!(f, "{field}: {message}"),
             SimError::Core { field, source } => write!(f, "{field}: {source}"),
+            SimError::Cancelled { at } => write!(f, "run stopped at t = {at} s by its caller"),
         }
     }
 }

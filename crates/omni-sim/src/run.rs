@@ -4,6 +4,7 @@
 //! signal. The robot's software sees only sensors; the truth is only logged.
 
 use std::collections::VecDeque;
+use std::ops::ControlFlow;
 
 use nalgebra::{SVector, Vector2};
 use omni_core::estimation::{EstimatorConfig, PoseEstimator, PoseFix};
@@ -55,6 +56,35 @@ pub struct RunResult {
 /// # Ok::<(), omni_sim::SimError>(())
 /// ```
 pub fn run(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
+    run_until(s, &mut |f| {
+        progress(f);
+        ControlFlow::Continue(())
+    })
+}
+
+/// Simulated ticks between two calls of the progress callback (about 1 to 10 ms of work).
+pub const PROGRESS_EVERY: usize = 100;
+
+/// [`run`] with a callback that can stop it: called with the fraction done every
+/// [`PROGRESS_EVERY`] ticks, it returns [`ControlFlow::Break`] to stop the run (a Python
+/// caller that received Ctrl-C, a GUI's cancel button).
+///
+/// # Errors
+///
+/// As [`run`], and [`SimError::Cancelled`] when the callback stopped the run.
+///
+/// # Examples
+///
+/// ```
+/// use std::ops::ControlFlow;
+///
+/// let scenario = omni_sim::Scenario::demo();
+/// let stopped = omni_sim::run::run_until(&scenario, &mut |done| {
+///     if done > 0.1 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+/// });
+/// assert!(matches!(stopped, Err(omni_sim::SimError::Cancelled { .. })));
+/// ```
+pub fn run_until(s: &Scenario, progress: &mut dyn FnMut(f64) -> ControlFlow<()>) -> Result<RunResult, SimError> {
     crate::with_wheel_count!(wheel_count(&s.robot.layout), N => run_n::<N>(s, progress))
 }
 
@@ -160,7 +190,10 @@ fn active(f: &FaultSpec, kind: FaultKind, t: f64) -> bool {
 /// (`crate::model`).
 pub const ESTIMATOR_HISTORY: usize = 512;
 
-fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<RunResult, SimError> {
+fn run_n<const N: usize>(
+    s: &Scenario,
+    progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
+) -> Result<RunResult, SimError> {
     let model = build::<N>(s)?;
     let motor = model.config.motors[0];
     let threshold = model.config.slip.threshold;
@@ -399,14 +432,15 @@ fn run_n<const N: usize>(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<
                 energy: plant.energy.battery,
             });
         }
-        if tick % 1000 == 0 {
-            progress(tick as f64 / ticks_total as f64);
+        if tick % PROGRESS_EVERY == 0 && progress(tick as f64 / ticks_total as f64).is_break() {
+            return Err(SimError::Cancelled { at: plant.time });
         }
         if done {
             break;
         }
     }
-    progress(1.0);
+    // The run is complete: a request to stop now changes nothing.
+    let _ = progress(1.0);
     let mut summary = summarize(s, &log, &plant);
     if let Some(r) = wiring_report {
         summary.set_wiring(&r);
