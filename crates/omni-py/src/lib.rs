@@ -9,6 +9,7 @@
 //! [`replay`] (report.html and MCAP), [`pool`] (fork-safe worker threads).
 #![forbid(unsafe_code)]
 
+use numpy::PyArrayMethods;
 use pyo3::prelude::*;
 
 mod arrays;
@@ -35,6 +36,10 @@ fn _internal_error_for_tests() -> PyResult<()> {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // numpy's array API and rust-numpy's borrow checker load on first use, which runs Python
+    // code and fails (rust-numpy then panics) with a signal pending: a Ctrl-C during the
+    // first run became an InternalError. They load here, at import, instead.
+    let _ = numpy::PyArray1::<f64>::zeros(m.py(), 0, false).try_readonly();
     m.add_class::<layout::PyLayout>()?;
     m.add_class::<robot::PyRobot>()?;
     m.add_class::<controller::PyController>()?;

@@ -1,6 +1,9 @@
 //! Scenarios and simulation: omni-sim's scenario files and runs, many in parallel.
 
-use std::time::Instant;
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::{Duration, Instant};
 
 use numpy::IntoPyArray;
 use omni_sim::{RunResult, Scenario, SimError};
@@ -53,15 +56,53 @@ pub fn default_scenario(demo: bool) -> PyResult<String> {
     Ok(guard(|| to_json(&if demo { Scenario::demo() } else { Scenario::default() }))?)
 }
 
-/// One run, timed: the summary's `sim_seconds_per_wall_second` is this run's.
-fn run_one(s: &Scenario) -> std::result::Result<RunResult, SimError> {
+/// One run, timed: the summary's `sim_seconds_per_wall_second` is this run's. It stops
+/// (`SimError::Cancelled`) at the first progress call after `cancel` is set.
+fn run_one(s: &Scenario, cancel: &AtomicBool) -> std::result::Result<RunResult, SimError> {
     let start = Instant::now();
-    let mut r = omni_sim::run(s, &mut |_| {})?;
+    let mut r = omni_sim::run::run_until(s, &mut |_| {
+        if cancel.load(Ordering::Relaxed) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+    })?;
     let wall = start.elapsed().as_secs_f64();
     if wall > 0.0 {
         r.summary.sim_seconds_per_wall_second = Some(r.summary.duration_s / wall);
     }
     Ok(r)
+}
+
+/// How often the calling thread looks for a signal (Ctrl-C) while the runs go on.
+const SIGNAL_POLL: Duration = Duration::from_millis(20);
+
+/// `work` on another thread with the interpreter released, while this thread runs Python's
+/// signal handlers every [`SIGNAL_POLL`] (only the main thread can). When a handler raises
+/// (Ctrl-C: `KeyboardInterrupt`), `cancel` is set, which `work` must check often (the runs
+/// check it every 100 ticks), and that exception is returned once `work` has stopped.
+fn interruptible<T: Send>(py: Python<'_>, cancel: &AtomicBool, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+    let mut raised: Option<PyErr> = None;
+    let out = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (done, finished) = std::sync::mpsc::channel::<()>();
+            let worker = scope.spawn(move || {
+                let out = work();
+                let _ = done.send(());
+                out
+            });
+            while let Err(RecvTimeoutError::Timeout) = finished.recv_timeout(SIGNAL_POLL) {
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    raised = Some(e);
+                    cancel.store(true, Ordering::Relaxed);
+                }
+            }
+            worker.join()
+        })
+    });
+    match (raised, out) {
+        (Some(e), _) => Err(e),
+        (None, Ok(out)) => Ok(out),
+        (None, Err(panic)) => std::panic::resume_unwind(panic),
+    }
 }
 
 /// A run's log columns as numpy arrays and its summary as JSON.
@@ -75,7 +116,8 @@ fn to_py<'py>(py: Python<'py>, r: RunResult) -> Result<PyRun<'py>> {
     Ok((d, serde_json::to_string(&r.summary).map_err(|e| Error::Internal(e.to_string()))?))
 }
 
-/// Runs scenarios (JSON) in parallel on the worker threads with the interpreter released;
+/// Runs scenarios (JSON) in parallel on the worker threads with the interpreter released,
+/// stopping within about 20 ms when a signal handler raises (Ctrl-C: `KeyboardInterrupt`);
 /// returns, per scenario, (log columns as numpy arrays, summary JSON). An error names the
 /// scenario's label (`labels[k]`, e.g. "variant 3 {'floor.mu': -1}") and the key.
 #[pyfunction]
@@ -90,8 +132,10 @@ pub fn simulate_many<'py>(
         let parsed: Vec<Scenario> =
             scenarios.iter().enumerate().map(|(k, j)| parse_json(j, label(k).as_deref())).collect::<Result<_>>()?;
         let workers = pool()?;
-        let results: Vec<std::result::Result<RunResult, SimError>> =
-            py.detach(|| workers.install(|| parsed.par_iter().map(run_one).collect()));
+        let cancel = AtomicBool::new(false);
+        let results: Vec<std::result::Result<RunResult, SimError>> = interruptible(py, &cancel, || {
+            workers.install(|| parsed.par_iter().map(|s| run_one(s, &cancel)).collect())
+        })?;
         results
             .into_iter()
             .enumerate()
