@@ -54,10 +54,18 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     return out
 
 
+def _json_value(value: Any) -> Any:
+    """A numpy scalar or array as the Python number or list JSON can hold (``json.dumps``'s
+    ``default``: numpy scalars and 0-d arrays are accepted wherever a number is)."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
+
+
 def _normalize(scenario: Mapping[str, Any]) -> Scenario:
     """Every key of a scenario dict, its defaults filled in (checked against the schema)."""
     try:
-        text = json.dumps(dict(scenario), allow_nan=True)
+        text = json.dumps(dict(scenario), allow_nan=True, default=_json_value)
     except (TypeError, ValueError) as e:
         raise ScenarioError(f"scenario: not representable as a scenario ({e})") from e
     out: Scenario = json.loads(_core.normalize_scenario(text))
@@ -286,8 +294,9 @@ def simulate_batch(
     ``concurrent.futures.Executor`` of any start method, "fork" included, or a Dask
     distributed ``Client``) it receives chunks of ``chunk_size`` variants. A failing
     variant's error names its index and overrides."""
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+    if isinstance(chunk_size, (bool, np.bool_)) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise ScenarioError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
+    chunk_size = int(chunk_size)
     base = _resolve(scenario)
     jsons, labels = [], []
     for k, v in enumerate(_variants(grid, variants)):

@@ -14,7 +14,9 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def _radius(wheel_radius: float) -> float:
-    if isinstance(wheel_radius, (bool, str, bytes)) or not isinstance(wheel_radius, (int, float, np.number)):
+    a = np.asarray(wheel_radius) if isinstance(wheel_radius, np.ndarray) else None
+    plain = isinstance(wheel_radius, (int, float, np.number)) and not isinstance(wheel_radius, bool)
+    if not (plain or (a is not None and a.ndim == 0 and a.dtype.kind in "iuf")):
         raise LayoutError(f"wheel_radius: expected a number, got {type(wheel_radius).__name__}")
     r = float(wheel_radius)
     if not (math.isfinite(r) and r > 0):
