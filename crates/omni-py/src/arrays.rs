@@ -353,6 +353,16 @@ pub fn scalars_out<'py>(py: Python<'py>, values: Vec<f64>, single: bool) -> Resu
     }
 }
 
+/// Floats as little-endian bytes (the records that pickling stores).
+pub fn bytes_of_floats(v: &[f64]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// The floats of [`bytes_of_floats`] (a trailing partial float is dropped).
+pub fn floats_of_bytes(b: &[u8]) -> Vec<f64> {
+    b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect()
+}
+
 /// A number for messages and reprs: four significant digits, no trailing zeros.
 pub fn short(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {

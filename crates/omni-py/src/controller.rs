@@ -291,8 +291,7 @@ impl PyController {
 #[pyfunction]
 pub fn _restore_controller(scenario: &str, events: &[u8]) -> PyResult<PyController> {
     Ok(guard(|| {
-        let floats: Vec<f64> =
-            events.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8]))).collect();
+        let floats = crate::arrays::floats_of_bytes(events);
         Ok(PyController { state: Mutex::new(State::replay(scenario, &floats)?) })
     })?)
 }
@@ -482,7 +481,7 @@ impl PyController {
         // Copied out under the lock, which is released before the import runs Python code.
         let (scenario, bytes): (String, Vec<u8>) = {
             let s = self.lock()?;
-            (s.scenario.clone(), s.events.iter().flat_map(|x| x.to_le_bytes()).collect())
+            (s.scenario.clone(), crate::arrays::bytes_of_floats(&s.events))
         };
         Ok((py.import("omnidrive._core")?.getattr("_restore_controller")?, (scenario, PyBytes::new(py, &bytes))))
     }

@@ -39,8 +39,13 @@ trait DynEstimator: Send {
     fn update(&mut self, wheel_speeds: &[f64], gyro: Option<f64>, dt: f64) -> Result<bool>;
     fn fuse(&mut self, fix: &PoseFix<f64>) -> bool;
     fn estimate(&self) -> Estimate<f64>;
+    fn clone_box(&self) -> Box<dyn DynEstimator>;
+    /// Whether `other` is in exactly the same state.
+    fn same(&self, other: &dyn DynEstimator) -> bool;
+    fn as_any(&self) -> &dyn std::any::Any;
 }
 
+#[derive(Clone)]
 struct Est<const N: usize> {
     inner: Box<PoseEstimator<f64, N, HISTORY>>,
     layout: Layout<f64, N>,
@@ -62,6 +67,89 @@ impl<const N: usize> DynEstimator for Est<N> {
     }
     fn estimate(&self) -> Estimate<f64> {
         self.inner.estimate()
+    }
+    fn clone_box(&self) -> Box<dyn DynEstimator> {
+        Box::new(self.clone())
+    }
+    fn same(&self, other: &dyn DynEstimator) -> bool {
+        other.as_any().downcast_ref::<Self>().is_some_and(|o| o.inner == self.inner)
+    }
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+const UPDATE: f64 = 1.0;
+const FUSE: f64 = 2.0;
+
+/// An estimator and the inputs it was given since it was made, which unpickling replays
+/// (the estimator is deterministic, so the copy's state is identical bit for bit): per
+/// update `8 (n + 4)` bytes, per applied fix 56.
+struct Record {
+    est: Box<dyn DynEstimator>,
+    /// UPDATE, dt, has gyro, gyro, the n speeds; FUSE, x, y, heading, age, position_std, heading_std.
+    events: Vec<f64>,
+}
+
+impl Record {
+    /// One tick, the inputs checked by the caller (finite or NaN, `dt > 0`). A finite input
+    /// whose estimate overflows is an error; the estimator has then recovered (omni-core
+    /// resets what is not finite), so the caller restores its backup.
+    fn update(&mut self, m: &[f64], gyro: Option<f64>, dt: f64, row: Option<usize>) -> Result<()> {
+        let complete = self.est.update(m, gyro, dt)?;
+        if !complete && m.iter().all(|x| x.is_finite()) && gyro.is_none_or(f64::is_finite) {
+            let at = row.map_or(String::new(), |j| format!(" (row {j})"));
+            let shown: Vec<String> = m.iter().map(|x| crate::arrays::short(*x)).collect();
+            return Err(Error::Overflow(format!(
+                "wheel_speeds: the estimate overflows float64{at} for the finite speeds [{}] m/s \
+                 (dt {} s); the sample was not applied",
+                shown.join(", "),
+                crate::arrays::short(dt)
+            )));
+        }
+        self.events.extend([UPDATE, dt, f64::from(u8::from(gyro.is_some())), gyro.unwrap_or(0.0)]);
+        self.events.extend_from_slice(m);
+        Ok(())
+    }
+
+    fn fuse(&mut self, fix: &PoseFix<f64>) -> bool {
+        let applied = self.est.fuse(fix);
+        if applied {
+            let p = &fix.pose;
+            self.events.extend([FUSE, p.x, p.y, p.heading, fix.age, fix.position_std, fix.heading_std]);
+        }
+        applied
+    }
+
+    /// A copy to go back to if a call fails half-way.
+    fn backup(&self) -> (Box<dyn DynEstimator>, usize) {
+        (self.est.clone_box(), self.events.len())
+    }
+
+    fn restore(&mut self, (est, events): (Box<dyn DynEstimator>, usize)) {
+        self.est = est;
+        self.events.truncate(events);
+    }
+
+    /// Replays `events` into the fresh estimator `est`.
+    fn replay(est: Box<dyn DynEstimator>, events: &[f64]) -> Result<Self> {
+        let n = est.n();
+        let mut r = Record { est, events: Vec::with_capacity(events.len()) };
+        let corrupt = || Error::Controller("cannot restore the estimator: its record is corrupt".into());
+        let mut rest = events;
+        while let Some((&tag, tail)) = rest.split_first() {
+            if tag == UPDATE && tail.len() >= 3 + n {
+                let gyro = (tail[1] > 0.5).then_some(tail[2]);
+                r.update(&tail[3..3 + n], gyro, tail[0], None)?;
+                rest = &tail[3 + n..];
+            } else if tag == FUSE && tail.len() >= 6 {
+                fix_of([tail[0], tail[1], tail[2], tail[3], tail[4], tail[5]], "").map(|f| r.fuse(&f))?;
+                rest = &tail[6..];
+            } else {
+                return Err(corrupt());
+            }
+        }
+        Ok(r)
     }
 }
 
@@ -183,20 +271,49 @@ fn fix_of(v: [f64; 6], at: &str) -> Result<PoseFix<f64>> {
 /// gyro bias) for a layout. Usable from any thread.
 #[pyclass(name = "PoseEstimator", module = "omnidrive", frozen)]
 pub struct PyPoseEstimator {
-    state: Mutex<Box<dyn DynEstimator>>,
+    state: Mutex<Record>,
     config: EstimatorConfig<f64>,
     n: usize,
+    layout: Py<PyLayout>,
+    /// The starting pose (x, y, heading) and its standard deviations (position, heading).
+    start: [f64; 5],
 }
 
 /// Arguments are read (which may run Python code) before the lock is taken, and the lock
 /// is released before the interpreter is taken back after a run: a thread waiting for the
 /// lock holds the interpreter, so nothing that needs it may happen under the lock.
 impl PyPoseEstimator {
-    fn lock(&self) -> Result<MutexGuard<'_, Box<dyn DynEstimator>>> {
+    fn lock(&self) -> Result<MutexGuard<'_, Record>> {
         self.state
             .lock()
             .map_err(|_| Error::Internal("the estimator's state was lost in an earlier internal error".into()))
     }
+
+    fn make(layout: &Bound<'_, PyLayout>, cfg: EstimatorConfig<f64>, start: [f64; 5], events: &[f64]) -> Result<Self> {
+        let [x, y, heading, ps, hs] = start;
+        let est = estimator_for(layout.get(), cfg, Pose { x, y, heading }, ps, hs)?;
+        let n = est.n();
+        Ok(Self {
+            state: Mutex::new(Record::replay(est, events)?),
+            config: cfg,
+            n,
+            layout: layout.clone().unbind(),
+            start,
+        })
+    }
+}
+
+/// Rebuilds a pickled estimator by replaying its record.
+#[pyfunction]
+pub fn _restore_pose_estimator(
+    layout: &Bound<'_, PyLayout>,
+    settings: &Bound<'_, PyDict>,
+    start: [f64; 5],
+    events: &[u8],
+) -> PyResult<PyPoseEstimator> {
+    Ok(guard(|| {
+        PyPoseEstimator::make(layout, config(Some(settings))?, start, &crate::arrays::floats_of_bytes(events))
+    })?)
 }
 
 type RunOut<'py> =
@@ -236,8 +353,7 @@ impl PyPoseEstimator {
             };
             let ps = position_std.map(|p| nonnegative(p, "position_std", false)).transpose()?.unwrap_or(1e-3);
             let hs = heading_std.map(|p| nonnegative(p, "heading_std", false)).transpose()?.unwrap_or(1e-3);
-            let inner = estimator_for(layout.get(), cfg, pose, ps, hs)?;
-            Ok(Self { n: inner.n(), state: Mutex::new(inner), config: cfg })
+            Self::make(layout, cfg, [pose.x, pose.y, pose.heading, ps, hs], &[])
         })?)
     }
 
@@ -270,34 +386,34 @@ impl PyPoseEstimator {
     /// The pose (x, y, heading), m, m, rad (heading in (-pi, pi]).
     #[getter]
     fn pose<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = self.lock()?.estimate().pose;
+        let p = self.lock()?.est.estimate().pose;
         Ok(PyArray1::from_slice(py, &[p.x, p.y, p.heading]))
     }
 
     /// The covariance of (x, y, heading), (3, 3).
     #[getter]
     fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-        let c = self.lock()?.estimate().pose_covariance;
+        let c = self.lock()?.est.estimate().pose_covariance;
         Ok(crate::arrays::matrix(py, &c))
     }
 
     /// The body twist (vx, vy, omega), m/s, m/s, rad/s.
     #[getter]
     fn twist<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let t = self.lock()?.estimate().twist;
+        let t = self.lock()?.est.estimate().twist;
         Ok(PyArray1::from_slice(py, &[t.vx, t.vy, t.omega]))
     }
 
     /// The gyro's estimated bias, rad/s.
     #[getter]
     fn gyro_bias(&self) -> PyResult<f64> {
-        Ok(self.lock()?.estimate().gyro_bias)
+        Ok(self.lock()?.est.estimate().gyro_bias)
     }
 
     /// Whether the last tick judged the robot to slide as a whole.
     #[getter]
     fn sliding(&self) -> PyResult<bool> {
-        Ok(self.lock()?.estimate().sliding)
+        Ok(self.lock()?.est.estimate().sliding)
     }
 
     /// One tick of `dt` s: the measured rim speeds (n,), m/s, and the gyro rate (rad/s, None
@@ -329,8 +445,17 @@ impl PyPoseEstimator {
             }
             let dt = nonnegative(dt, "dt", true)?;
             let mut s = self.lock()?;
-            s.update(&m, g, dt)?;
-            Ok(s.estimate().pose)
+            // A copy to restore if the estimate overflows (it costs 25 times the tick, so it is
+            // made only for inputs far beyond any robot's, which could overflow).
+            let extreme = m.iter().chain(&g).any(|x| x.abs() > 1e100) || dt > 1e3;
+            let backup = extreme.then(|| s.backup());
+            if let Err(e) = s.update(&m, g, dt, None) {
+                if let Some(b) = backup {
+                    s.restore(b);
+                }
+                return Err(e);
+            }
+            Ok(s.est.estimate().pose)
         })?;
         Ok(PyArray1::from_slice(py, &[p.x, p.y, p.heading]))
     }
@@ -446,20 +571,24 @@ impl PyPoseEstimator {
             let mut next = 0;
             let out = py.detach(|| -> Result<()> {
                 let mut s = self.lock()?;
-                let est = &mut **s;
+                let backup = s.backup();
                 for j in 0..k {
                     let dt = if j == 0 { t[1] - t[0] } else { t[j] - t[j - 1] };
                     let g = gyro.as_ref().map(|g| g[j]);
-                    // A dropped sample (NaN) is left out by the estimator itself.
-                    est.update(&speeds[j * n..(j + 1) * n], g, dt)?;
+                    // A dropped sample (NaN) is left out by the estimator itself; an overflow
+                    // leaves the estimator as it was before the run.
+                    if let Err(e) = s.update(&speeds[j * n..(j + 1) * n], g, dt, Some(j)) {
+                        s.restore(backup);
+                        return Err(e);
+                    }
                     while let Some((ft, fix)) = fix_list.get(next) {
                         if *ft > t[j] {
                             break;
                         }
-                        est.fuse(fix);
+                        s.fuse(fix);
                         next += 1;
                     }
-                    let e = est.estimate();
+                    let e = s.est.estimate();
                     x.push(e.pose.x);
                     y.push(e.pose.y);
                     h.push(e.pose.heading);
@@ -475,12 +604,57 @@ impl PyPoseEstimator {
         Ok((x.into_pyarray(py), y.into_pyarray(py), h.into_pyarray(py), cov.into_pyarray(py)))
     }
 
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> PyResult<bool> {
+        let Ok(o) = other.cast::<PyPoseEstimator>() else { return Ok(false) };
+        if std::ptr::eq(self, o.get()) {
+            return Ok(true);
+        }
+        // One lock at a time: two threads comparing a == b and b == a cannot deadlock.
+        let mine = self.lock()?.est.clone_box();
+        let theirs = o.get().lock()?;
+        Ok(mine.same(theirs.est.as_ref()))
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> crate::errors::Reduce<'py, (Py<PyLayout>, Bound<'py, PyDict>, [f64; 5], Bound<'py, pyo3::types::PyBytes>)>
+    {
+        // Copied out under the lock, which is released before the import runs Python code.
+        let bytes = crate::arrays::bytes_of_floats(&self.lock()?.events);
+        Ok((
+            py.import("omnidrive._core")?.getattr("_restore_pose_estimator")?,
+            (
+                self.layout.clone_ref(py),
+                settings_dict(py, &self.config)?,
+                self.start,
+                pyo3::types::PyBytes::new(py, &bytes),
+            ),
+        ))
+    }
+
+    fn __copy__(&self, py: Python<'_>) -> PyResult<Self> {
+        let s = self.lock()?;
+        Ok(Self {
+            state: Mutex::new(Record { est: s.est.clone_box(), events: s.events.clone() }),
+            config: self.config,
+            n: self.n,
+            layout: self.layout.clone_ref(py),
+            start: self.start,
+        })
+    }
+
+    fn __deepcopy__(&self, py: Python<'_>, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        self.__copy__(py)
+    }
+
     fn __repr__(&self) -> PyResult<String> {
         let s = self.lock()?;
-        let p = s.estimate().pose;
+        let p = s.est.estimate().pose;
         Ok(format!(
             "PoseEstimator({} wheels, pose=({}, {}, {}))",
-            s.n(),
+            s.est.n(),
             crate::arrays::short(p.x),
             crate::arrays::short(p.y),
             crate::arrays::short(p.heading)

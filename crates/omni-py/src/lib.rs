@@ -47,6 +47,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<odometry::PyOdometry>()?;
     m.add_class::<estimation::PyPoseEstimator>()?;
     m.add_function(wrap_pyfunction!(estimation::_scenario_layout_of, m)?)?;
+    m.add_function(wrap_pyfunction!(estimation::_restore_pose_estimator, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_calibrate_log, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_analyse_wiring, m)?)?;

@@ -86,8 +86,7 @@ impl PyOdometry {
 #[pyfunction]
 pub fn _restore_odometry(pose: [f64; 3], gyro_weight: f64, events: &[u8]) -> PyResult<PyOdometry> {
     Ok(guard(|| {
-        let floats: Vec<f64> =
-            events.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8]))).collect();
+        let floats = crate::arrays::floats_of_bytes(events);
         PyOdometry::make(pose, gyro_weight, &floats)
     })?)
 }
@@ -178,7 +177,7 @@ impl PyOdometry {
     #[allow(clippy::type_complexity)]
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, ([f64; 3], f64, Bound<'py, PyBytes>))> {
         let s = self.lock()?;
-        let bytes: Vec<u8> = s.events.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let bytes: Vec<u8> = crate::arrays::bytes_of_floats(&s.events);
         Ok((
             py.import("omnidrive._core")?.getattr("_restore_odometry")?,
             (s.start, s.gyro_weight, PyBytes::new(py, &bytes)),

@@ -5,7 +5,7 @@ simulator with its analysis from a log."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, NoReturn
 
 import numpy as np
@@ -13,7 +13,16 @@ import numpy.typing as npt
 
 from . import _core
 from ._core import Layout, PoseEstimator
-from ._sim import FloatArray, ScenarioLike, SimResult, _resolve, apply_overrides, default_scenario, simulate
+from ._sim import (
+    FloatArray,
+    ScenarioLike,
+    SimResult,
+    _resolve,
+    _same,
+    apply_overrides,
+    default_scenario,
+    simulate,
+)
 from .errors import ScenarioError, ShapeError
 
 __all__ = [
@@ -32,10 +41,31 @@ def scenario_layout(scenario: ScenarioLike) -> Layout:
     return _core._scenario_layout_of(json.dumps(_resolve(scenario)))
 
 
-@dataclass(frozen=True)
-class EstimatedPath:
+class _ValueEq:
+    """``==`` field by field, arrays element by element (NaN equal to NaN, as in
+    ``SimResult ==``); not hashable, since the arrays could change."""
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        for f in fields(self):  # type: ignore[arg-type]
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                a, b = np.asarray(a), np.asarray(b)
+                nan = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+                if not np.array_equal(a, b, equal_nan=nan):
+                    return False
+            elif not _same(a, b):
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatedPath(_ValueEq):
     """The pose estimate after every sample: x, y, heading (k,) and the covariance of (x, y,
-    heading) (k, 3, 3); ``t`` (k,) the samples' times."""
+    heading) (k, 3, 3); ``t`` (k,) the samples' times. ``==`` compares the arrays by value."""
 
     t: FloatArray
     x: FloatArray
@@ -82,13 +112,13 @@ def estimate(
     return EstimatedPath(t, x, y, h, cov)
 
 
-@dataclass(frozen=True)
-class CalibrationFit:
+@dataclass(frozen=True, eq=False)
+class CalibrationFit(_ValueEq):
     """The wheel-geometry calibration of a log (omni-sim's ``calibrate``): the layout with the
     drive directions corrected, each wheel's radius scale (multiply the nominal radius by
     it) and drive-angle offset (rad) with their standard deviations (the fit's uncertainty,
     from its residuals), and the reference windows formed and used (the others saw slip or
-    too little motion)."""
+    too little motion). ``==`` compares every field, the arrays by value."""
 
     layout: Layout
     radius_scales: FloatArray
