@@ -42,6 +42,32 @@ pub fn shape_str(shape: &[usize]) -> String {
     }
 }
 
+/// `n` motor flags (bools or numpy bools, in any sequence or array); anything else is
+/// `error` of a message naming `name`.
+pub fn mask(obj: &Bound<'_, PyAny>, n: usize, name: &str, error: fn(String) -> Error) -> Result<Vec<bool>> {
+    let bad = || {
+        let type_name = obj.get_type().name().map_or_else(|_| "?".to_string(), |t| t.to_string());
+        error(format!("{name}: expected {n} bools (True: the motor gives torque), got {type_name} {}", repr(obj)))
+    };
+    if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() {
+        return Err(bad());
+    }
+    let items: Vec<Bound<'_, PyAny>> =
+        obj.try_iter().map_err(|_| bad())?.collect::<PyResult<_>>().map_err(|_| bad())?;
+    let flags: Vec<bool> = items
+        .iter()
+        .map(|item| {
+            let numpy_bool = item.get_type().name().is_ok_and(|t| t == "bool" || t == "bool_");
+            if item.is_instance_of::<PyBool>() || numpy_bool { item.extract::<bool>().ok() } else { None }
+        })
+        .collect::<Option<_>>()
+        .ok_or_else(bad)?;
+    if flags.len() != n {
+        return Err(error(format!("{name}: expected {n} flags, got {}", flags.len())));
+    }
+    Ok(flags)
+}
+
 /// A real number (int, float, numpy scalar, 0-d array); strings, bytes, bools and
 /// everything else without `__float__` are rejected with a message naming `name`.
 pub fn real(obj: &Bound<'_, PyAny>, name: &str) -> std::result::Result<f64, String> {
@@ -363,10 +389,16 @@ pub fn floats_of_bytes(b: &[u8]) -> Vec<f64> {
     b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect()
 }
 
-/// A number for messages and reprs: four significant digits, no trailing zeros.
+/// A number for messages and reprs: four significant digits, no trailing zeros; beyond
+/// 10^6 and below 10^-4 in exponent form (`1e308`, not 309 digits).
 pub fn short(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x}");
+    }
+    if !(1e-4..1e6).contains(&x.abs()) {
+        let s = format!("{x:.3e}");
+        let (mantissa, exponent) = s.split_once('e').unwrap_or((&s, "0"));
+        return format!("{}e{exponent}", mantissa.trim_end_matches('0').trim_end_matches('.'));
     }
     let digits = (3 - x.abs().log10().floor() as i32).clamp(0, 12) as usize;
     let s = format!("{x:.digits$}");

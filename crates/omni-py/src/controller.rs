@@ -355,14 +355,12 @@ impl PyController {
 
     /// Declares the motors that give torque (wheel order); returns whether the robot is
     /// still omnidirectional.
-    fn set_healthy(&self, healthy: Vec<bool>) -> PyResult<bool> {
+    fn set_healthy(&self, healthy: &Bound<'_, PyAny>) -> PyResult<bool> {
         Ok(guard(|| {
-            let mut s = self.lock()?;
-            let n = s.inner.n();
-            if healthy.len() != n {
-                return Err(Error::Controller(format!("healthy: expected {n} flags, got {}", healthy.len())));
-            }
-            s.set_healthy(&healthy)
+            // Read before the lock is taken (reading may run Python code).
+            let n = self.lock()?.inner.n();
+            let healthy = crate::arrays::mask(healthy, n, "healthy", Error::Controller)?;
+            self.lock()?.set_healthy(&healthy)
         })?)
     }
 

@@ -8,7 +8,7 @@ use omni_sim::scenario::{LayoutSpec, WheelSpec};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use crate::arrays::{batch, points, real, scalars, scalars_out, vector};
+use crate::arrays::{batch, points, real, scalars, scalars_out, short, vector};
 use crate::dispatch::{DynLayout, layout_from_wheels, layout_radial, layout_regular};
 use crate::errors::{Error, Result, guard};
 
@@ -106,9 +106,11 @@ impl Recipe {
 fn angle(x: f64, name: &str) -> Result<f64> {
     if x.is_finite() && x.abs() > TAU {
         return Err(Error::Layout(format!(
-            "{name} = {x}: outside [-2 pi, 2 pi]; layout angles are in radians. Was it meant in degrees? \
-             math.radians({x}) = {:.6}",
-            x.to_radians()
+            "{name} = {}: outside [-2 pi, 2 pi]; layout angles are in radians. Was it meant in degrees? \
+             math.radians({}) = {}",
+            short(x),
+            short(x),
+            short(x.to_radians())
         )));
     }
     Ok(x)
@@ -440,14 +442,15 @@ impl PyLayout {
         &self,
         py: Python<'py>,
         direction: &Bound<'py, PyAny>,
-        healthy: Option<Vec<bool>>,
+        healthy: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         Ok(guard(|| {
             let (h, single) = scalars(direction, "direction")?;
-            let mask = healthy.unwrap_or_else(|| vec![true; self.inner.n()]);
-            if mask.len() != self.inner.n() {
-                return Err(Error::Shape(format!("healthy: expected {} flags, got {}", self.inner.n(), mask.len())));
-            }
+            let n = self.inner.n();
+            let mask = match healthy.filter(|h| !h.is_none()) {
+                Some(h) => crate::arrays::mask(h, n, "healthy", Error::Shape)?,
+                None => vec![true; n],
+            };
             let out = h.iter().map(|x| self.inner.effective_motors(*x, &mask)).collect::<Result<Vec<f64>>>()?;
             scalars_out(py, out, single)
         })?)

@@ -146,8 +146,8 @@ impl PyRobot {
     ) -> PyResult<Bound<'py, PyAny>> {
         Ok(guard(|| {
             let dt = real(dt, "dt").map_err(Error::Shape)?;
-            if !dt.is_finite() {
-                return Err(Error::Shape("dt: must be finite".into()));
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(Error::Shape(format!("dt: must be positive and finite (s), got {}", short(dt))));
             }
             self.inner.wheel_speed_increments(py, &batch(forces, self.n(py), "forces")?, dt)
         })?)

@@ -201,7 +201,7 @@ fn check(s: &Scenario) -> Result<(), SimError> {
     if s.sim.duration / step > 1e8 {
         return Err(SimError::invalid(
             "sim.duration",
-            format!("{} s at steps of {step} s is more than 10^8 steps", s.sim.duration),
+            format!("{:e} s at steps of {step} s is more than 10^8 steps", s.sim.duration),
         ));
     }
     // Rates are realised on the simulator's steps: none can be faster than one per step.

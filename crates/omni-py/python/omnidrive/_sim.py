@@ -62,8 +62,27 @@ def _json_value(value: Any) -> Any:
     raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
 
 
+def _non_finite(node: Any, path: str = "") -> tuple[str, Any] | None:
+    """The dotted key and value of the first NaN or infinity in a scenario tree (JSON has
+    neither, and no key takes one), or None."""
+    items = node.items() if isinstance(node, Mapping) else enumerate(node) if isinstance(node, (list, tuple)) else ()
+    for key, value in items:
+        where = f"{path}.{key}" if path else str(key)
+        if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+            return where, value
+        if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            return where, value
+        found = _non_finite(value, where)
+        if found is not None:
+            return found
+    return None
+
+
 def _normalize(scenario: Mapping[str, Any]) -> Scenario:
     """Every key of a scenario dict, its defaults filled in (checked against the schema)."""
+    bad = _non_finite(scenario)
+    if bad is not None:
+        raise ScenarioError(f"{bad[0]}: must be a finite number, got {bad[1]}")
     try:
         text = json.dumps(dict(scenario), allow_nan=True, default=_json_value)
     except (TypeError, ValueError) as e:

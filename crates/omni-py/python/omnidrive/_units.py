@@ -8,7 +8,7 @@ from typing import Any, overload
 import numpy as np
 import numpy.typing as npt
 
-from .errors import LayoutError, ShapeError
+from .errors import LayoutError, NumericOverflowError, ShapeError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -34,6 +34,14 @@ def _values(x: Any, name: str) -> FloatArray:
     return out
 
 
+def _finite(out: FloatArray, name: str, result: str) -> Any:
+    """``out`` as a float or an array, or a :class:`NumericOverflowError` naming ``name`` when a
+    finite input overflowed."""
+    if not np.all(np.isfinite(out)):
+        raise NumericOverflowError(f"{name}: the {result} overflows float64 for a finite input")
+    return float(out) if out.ndim == 0 else out
+
+
 @overload
 def rim_speed(angular_speed: float, wheel_radius: float) -> float: ...
 @overload
@@ -43,8 +51,8 @@ def rim_speed(angular_speed: Any, wheel_radius: float) -> Any:
     rad/s (a number or an array; a ROS 2 wheel command, say)."""
     r = _radius(wheel_radius)
     w = _values(angular_speed, "angular_speed")
-    out = w * r
-    return float(out) if out.ndim == 0 else out
+    with np.errstate(over="ignore"):
+        return _finite(w * r, "angular_speed", "rim speed")
 
 
 @overload
@@ -56,5 +64,5 @@ def wheel_angular_speed(rim_speed: Any, wheel_radius: float) -> Any:
     by the wheel radius."""
     r = _radius(wheel_radius)
     s = _values(rim_speed, "rim_speed")
-    out = s / r
-    return float(out) if out.ndim == 0 else out
+    with np.errstate(over="ignore"):
+        return _finite(s / r, "rim_speed", "angular speed")

@@ -57,6 +57,13 @@ def _standalone(figsize: tuple[float, float], polar: bool = False) -> Axes:
     return fig.add_subplot(projection="polar") if polar else fig.add_subplot()
 
 
+def _result(result: Any) -> SimResult:
+    """``result`` if it is a :class:`SimResult`, else a :class:`ShapeError` naming it."""
+    if not isinstance(result, SimResult):
+        raise ShapeError(f"result: expected an omnidrive.SimResult, got {type(result).__name__}")
+    return result
+
+
 def _label(ax: Axes, title: str, xlabel: str, ylabel: str, legend: bool = True) -> None:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
@@ -103,6 +110,7 @@ def fig10(intervals: Sequence[float | None] = (None, 0.1, 0.02, 0.005, 0.001), *
 
 def path(result: SimResult, *, ax: Axes | None = None) -> Figure:
     """The true path (and the estimated one, and the waypoints) seen from above."""
+    result = _result(result)
     fig, ax = _axes(ax, (6, 6))
     log = result.log
     ax.plot(log["x"], log["y"], label="true path")
@@ -184,6 +192,7 @@ def estimated_path(
 
 def wheel_speeds(result: SimResult, *, ax: Axes | None = None) -> Figure:
     """Every wheel's true rim speed over time."""
+    result = _result(result)
     fig, ax = _axes(ax, (8, 4.5))
     t = result.log["t"]
     for k, s in enumerate(result.wheel("rim").T):
@@ -201,6 +210,7 @@ def _spans(t: np.ndarray[Any, Any], flag: np.ndarray[Any, Any]) -> list[tuple[fl
 
 def slip(result: SimResult, *, ax: Axes | None = None) -> Figure:
     """The slip level with its threshold; detected slip shaded, true slip hatched."""
+    result = _result(result)
     fig, ax = _axes(ax, (8, 4.5))
     log, t = result.log, result.log["t"]
     ax.plot(t, log["slip_level"], color="C0", lw=1, label="slip level |P m| / rms(m)")
@@ -216,6 +226,7 @@ def slip(result: SimResult, *, ax: Axes | None = None) -> Figure:
 
 def forces(result: SimResult, *, ax: Axes | None = None) -> Figure:
     """Every wheel's commanded force against its traction limits (dashed)."""
+    result = _result(result)
     fig, ax = _axes(ax, (8, 4.5))
     t = result.log["t"]
     f, limits = result.wheel("force_cmd"), result.wheel("traction_limit")
@@ -233,6 +244,7 @@ RUN_PLOTS = {"path": path, "wheel_speeds": wheel_speeds, "slip": slip, "forces":
 def run(result: SimResult, *, fig: Figure | None = None) -> Figure:
     """A run's four charts (path, wheel speeds, slip, forces) on one figure (``fig``, or a
     new pyplot figure)."""
+    result = _result(result)
     if fig is None:
         try:
             import matplotlib.pyplot as plt
