@@ -302,19 +302,6 @@ fn scenario_json(py: Python<'_>, scenario: Option<&Bound<'_, PyAny>>) -> Result<
     Ok(f.call1((scenario,))?.extract()?)
 }
 
-/// `(x, y, heading)`.
-fn pose3(obj: &Bound<'_, PyAny>) -> Result<[f64; 3]> {
-    let b = batch(obj, 3, "pose")?;
-    let d = b.data();
-    if !b.single {
-        return Err(Error::Shape("pose: expected (x, y, heading)".into()));
-    }
-    if !d.iter().all(|x| x.is_finite()) {
-        return Err(Error::Shape("pose: contains NaN or infinity".into()));
-    }
-    Ok([d[0], d[1], d[2]])
-}
-
 #[pymethods]
 impl PyController {
     #[new]
@@ -364,10 +351,16 @@ impl PyController {
         })?)
     }
 
-    /// Moves the odometry to `pose` (x, y, heading).
-    fn reset_pose(&self, pose: &Bound<'_, PyAny>) -> PyResult<()> {
+    /// Moves the odometry to `pose` (x, y, heading in m, m, rad; or (x, y) with `heading_deg`).
+    #[pyo3(signature = (pose, *, heading_deg = None))]
+    fn reset_pose(
+        &self,
+        py: Python<'_>,
+        pose: &Bound<'_, PyAny>,
+        heading_deg: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
         Ok(guard(|| {
-            let p = pose3(pose)?;
+            let p = crate::angles::pose(py, Some(pose), heading_deg)?.unwrap_or([0.0; 3]);
             self.lock()?.reset_pose(p);
             Ok(())
         })?)

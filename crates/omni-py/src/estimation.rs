@@ -22,6 +22,7 @@ use omni_sim::log::Log;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::angles::{self, Kind, Turn};
 use crate::arrays::{batch, real, scalars, scalars_or_missing};
 use crate::dispatch::{array, for_wheels};
 use crate::errors::{Error, Result, guard};
@@ -233,7 +234,28 @@ fn finite(obj: &Bound<'_, PyAny>, name: &str) -> Result<f64> {
 
 /// A finite number that is not negative (`strict`: positive).
 fn nonnegative(obj: &Bound<'_, PyAny>, name: &str, strict: bool) -> Result<f64> {
-    let x = finite(obj, name)?;
+    at_least_zero(finite(obj, name)?, name, strict)
+}
+
+/// A heading's standard deviation in rad (`heading_std`) or degrees (`heading_std_deg`),
+/// as [`nonnegative`]; None when neither is given.
+fn heading_std_of(
+    py: Python<'_>,
+    rad: Option<&Bound<'_, PyAny>>,
+    deg: Option<&Bound<'_, PyAny>>,
+    strict: bool,
+) -> Result<Option<f64>> {
+    angles::angle(py, rad, deg, "heading_std", Kind::Bounded, Turn::Any, Error::Shape)?
+        .map(|x| {
+            if !x.is_finite() {
+                return Err(Error::Shape(format!("heading_std: must be finite, got {x}")));
+            }
+            at_least_zero(x, "heading_std", strict)
+        })
+        .transpose()
+}
+
+fn at_least_zero(x: f64, name: &str, strict: bool) -> Result<f64> {
     if x < 0.0 || (strict && x == 0.0) {
         let what = if strict { "positive" } else { "at least 0" };
         return Err(Error::Shape(format!("{name}: must be {what}, got {x}")));
@@ -321,39 +343,31 @@ type RunOut<'py> =
 
 #[pymethods]
 impl PyPoseEstimator {
-    /// An estimator for `layout` starting at `pose` (x, y, heading), known to `position_std`
-    /// m and `heading_std` rad, at rest. Keywords override the settings of omni-core's
-    /// `EstimatorConfig` (`PoseEstimator.DEFAULTS` lists them with their defaults).
+    /// An estimator for `layout` starting at `pose` (x, y, heading; or (x, y) with
+    /// `heading_deg`), known to `position_std` m and `heading_std` rad (or `heading_std_deg`),
+    /// at rest. Keywords override the settings of omni-core's `EstimatorConfig`
+    /// (`PoseEstimator.DEFAULTS` lists them with their defaults).
     #[new]
-    #[pyo3(signature = (layout, pose = None, position_std = None, heading_std = None, **settings))]
+    #[pyo3(signature = (layout, pose = None, position_std = None, heading_std = None, *, heading_deg = None, heading_std_deg = None, **settings))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
+        py: Python<'_>,
         layout: &Bound<'_, PyAny>,
         pose: Option<&Bound<'_, PyAny>>,
         position_std: Option<&Bound<'_, PyAny>>,
         heading_std: Option<&Bound<'_, PyAny>>,
+        heading_deg: Option<&Bound<'_, PyAny>>,
+        heading_std_deg: Option<&Bound<'_, PyAny>>,
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         Ok(guard(|| {
             let layout =
                 layout.cast::<PyLayout>().map_err(|_| Error::Layout("layout: expected an omnidrive.Layout".into()))?;
             let cfg = config(settings)?;
-            let pose = match pose {
-                None => Pose::default(),
-                Some(p) => {
-                    let b = batch(p, 3, "pose")?;
-                    let d = b.data();
-                    if !b.single {
-                        return Err(Error::Shape("pose: expected (x, y, heading)".into()));
-                    }
-                    if !d.iter().all(|x| x.is_finite()) {
-                        return Err(Error::Shape("pose: contains NaN or infinity".into()));
-                    }
-                    Pose { x: d[0], y: d[1], heading: d[2] }
-                }
-            };
+            let [x, y, heading] = angles::pose(py, pose, heading_deg)?.unwrap_or([0.0; 3]);
             let ps = position_std.map(|p| nonnegative(p, "position_std", false)).transpose()?.unwrap_or(1e-3);
-            let hs = heading_std.map(|p| nonnegative(p, "heading_std", false)).transpose()?.unwrap_or(1e-3);
-            Self::make(layout, cfg, [pose.x, pose.y, pose.heading, ps, hs], &[])
+            let hs = heading_std_of(py, heading_std, heading_std_deg, false)?.unwrap_or(1e-3);
+            Self::make(layout, cfg, [x, y, heading, ps, hs], &[])
         })?)
     }
 
@@ -460,32 +474,38 @@ impl PyPoseEstimator {
         Ok(PyArray1::from_slice(py, &[p.x, p.y, p.heading]))
     }
 
-    /// Fuses a pose fix (x, y, heading) taken `age` s ago, each position coordinate known to
-    /// `position_std` m and the heading to `heading_std` rad. Returns False when the fix is
-    /// older than the history (then it is not applied).
-    #[pyo3(signature = (x, y, heading, age = None, position_std = None, heading_std = None))]
+    /// Fuses a pose fix (x, y, heading; or `heading_deg`) taken `age` s ago, each position
+    /// coordinate known to `position_std` m and the heading to `heading_std` rad (or
+    /// `heading_std_deg`). Returns False when the fix is older than the history (then it is
+    /// not applied).
+    #[pyo3(signature = (x, y, heading = None, age = None, position_std = None, heading_std = None, *, heading_deg = None, heading_std_deg = None))]
     #[allow(clippy::too_many_arguments)]
     fn fuse_pose(
         &self,
+        py: Python<'_>,
         x: &Bound<'_, PyAny>,
         y: &Bound<'_, PyAny>,
-        heading: &Bound<'_, PyAny>,
+        heading: Option<&Bound<'_, PyAny>>,
         age: Option<&Bound<'_, PyAny>>,
         position_std: Option<&Bound<'_, PyAny>>,
         heading_std: Option<&Bound<'_, PyAny>>,
+        heading_deg: Option<&Bound<'_, PyAny>>,
+        heading_std_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<bool> {
         Ok(guard(|| {
             let num = |o: Option<&Bound<'_, PyAny>>, name: &str, default: f64| -> Result<f64> {
                 o.map(|v| real(v, name).map_err(Error::Shape)).transpose().map(|v| v.unwrap_or(default))
             };
+            let heading = angles::angle(py, heading, heading_deg, "heading", Kind::Periodic, Turn::Any, Error::Shape)?
+                .ok_or_else(|| Error::Shape("heading: missing (give heading in radians or heading_deg)".into()))?;
             let fix = fix_of(
                 [
                     num(Some(x), "x", 0.0)?,
                     num(Some(y), "y", 0.0)?,
-                    num(Some(heading), "heading", 0.0)?,
+                    heading,
                     num(age, "age", 0.0)?,
                     num(position_std, "position_std", 1e-3)?,
-                    num(heading_std, "heading_std", 1e-3)?,
+                    heading_std_of(py, heading_std, heading_std_deg, false)?.unwrap_or(1e-3),
                 ],
                 "",
             )?;
@@ -498,8 +518,8 @@ impl PyPoseEstimator {
     /// `wheel_speeds` (k, n) m/s; `gyro` (k,) rad/s or None; `fixes` (m, 5) rows (t, x, y,
     /// heading, age) or (m, 7) with (position_std, heading_std) appended, each fused after the
     /// first sample at or after its t. Returns x, y, heading (k,) and the pose covariances
-    /// (k, 3, 3) after each sample.
-    #[pyo3(signature = (t, wheel_speeds, gyro = None, fixes = None, *, position_std = None, heading_std = None))]
+    /// (k, 3, 3) after each sample. `heading_std_deg` may replace `heading_std`.
+    #[pyo3(signature = (t, wheel_speeds, gyro = None, fixes = None, *, position_std = None, heading_std = None, heading_std_deg = None))]
     #[allow(clippy::too_many_arguments)]
     fn run<'py>(
         &self,
@@ -510,6 +530,7 @@ impl PyPoseEstimator {
         fixes: Option<&Bound<'py, PyAny>>,
         position_std: Option<&Bound<'py, PyAny>>,
         heading_std: Option<&Bound<'py, PyAny>>,
+        heading_std_deg: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<RunOut<'py>> {
         let (x, y, h, cov, k) = guard(|| {
             let n = self.n;
@@ -546,7 +567,7 @@ impl PyPoseEstimator {
                 }
             };
             let ps = position_std.map(|p| nonnegative(p, "position_std", true)).transpose()?.unwrap_or(1e-3);
-            let hs = heading_std.map(|p| nonnegative(p, "heading_std", true)).transpose()?.unwrap_or(1e-3);
+            let hs = heading_std_of(py, heading_std, heading_std_deg, true)?.unwrap_or(1e-3);
             let mut fix_list: Vec<(f64, PoseFix<f64>)> = Vec::new();
             if let Some(f) = fixes.filter(|f| !f.is_none()) {
                 let width = match batch(f, 5, "fixes") {

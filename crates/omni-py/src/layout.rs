@@ -1,6 +1,5 @@
 //! `omnidrive.Layout`: omni-core's validated layouts, any wheel count.
 
-use std::f64::consts::TAU;
 use std::hash::{Hash, Hasher};
 
 use omni_core::{Layout, Wheel};
@@ -8,7 +7,8 @@ use omni_sim::scenario::{LayoutSpec, WheelSpec};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use crate::arrays::{batch, points, real, scalars, scalars_out, short, vector};
+use crate::angles::{Kind, Turn, angle, angle_values};
+use crate::arrays::{batch, points, real, scalars_out, vector};
 use crate::dispatch::{DynLayout, layout_from_wheels, layout_radial, layout_regular};
 use crate::errors::{Error, Result, guard};
 
@@ -102,32 +102,62 @@ impl Recipe {
     }
 }
 
-/// Checks an angle: radians, so anything beyond a full turn was almost surely meant in degrees.
-fn angle(x: f64, name: &str) -> Result<f64> {
-    if x.is_finite() && x.abs() > TAU {
-        return Err(Error::Layout(format!(
-            "{name} = {}: outside [-2 pi, 2 pi]; layout angles are in radians. Was it meant in degrees? \
-             math.radians({}) = {}",
-            short(x),
-            short(x),
-            short(x.to_radians())
-        )));
-    }
-    Ok(x)
-}
-
 /// A real-number argument of a layout constructor.
 fn number(obj: &Bound<'_, PyAny>, name: &str) -> Result<f64> {
     real(obj, name).map_err(Error::Layout)
 }
 
-/// Angles given as a number or an array.
-fn angles(obj: &Bound<'_, PyAny>, n: usize, name: &str) -> Result<Vec<f64>> {
-    let v = vector(obj, n, name)?;
-    for x in &v {
-        angle(*x, name)?;
-    }
-    Ok(v)
+/// A layout's angle argument `name`, in radians (`rad`) or degrees (`deg`, `{name}_deg`),
+/// within a full turn: None when neither is given.
+fn layout_angle(
+    py: Python<'_>,
+    rad: Option<&Bound<'_, PyAny>>,
+    deg: Option<&Bound<'_, PyAny>>,
+    name: &str,
+    kind: Kind,
+) -> Result<Option<f64>> {
+    angle(py, rad, deg, name, kind, Turn::Within, Error::Layout)
+}
+
+/// A layout's angles (a number for every wheel, or `n` of them), as [`layout_angle`]; None
+/// when neither is given.
+fn layout_angles(
+    py: Python<'_>,
+    rad: Option<&Bound<'_, PyAny>>,
+    deg: Option<&Bound<'_, PyAny>>,
+    n: usize,
+    name: &str,
+    kind: Kind,
+) -> Result<Option<Vec<f64>>> {
+    let Some((v, single)) = angle_values(py, rad, deg, name, kind, Turn::Within, Error::Layout)? else {
+        return Ok(None);
+    };
+    let v = match (single, v.len()) {
+        (true, 1) => vec![v[0]; n],
+        (false, len) if len == n => v,
+        (_, len) => return Err(Error::Shape(format!("{name}: expected a number or shape ({n},), got shape ({len},)"))),
+    };
+    Ok(Some(v))
+}
+
+/// A required number not given.
+fn missing_number(name: &str) -> Error {
+    Error::Layout(format!("{name}: missing"))
+}
+
+/// A required argument given neither in radians nor in degrees.
+fn missing(name: &str) -> Error {
+    Error::Layout(format!("{name}: missing (give {name} in radians or {name}_deg in degrees)"))
+}
+
+/// Directions in rad (or `direction_deg`), a number or an array: the methods' first argument.
+fn directions(
+    py: Python<'_>,
+    direction: Option<&Bound<'_, PyAny>>,
+    direction_deg: Option<&Bound<'_, PyAny>>,
+) -> Result<(Vec<f64>, bool)> {
+    angle_values(py, direction, direction_deg, "direction", Kind::Periodic, Turn::Any, Error::Shape)?
+        .ok_or_else(|| missing("direction"))
 }
 
 /// A validated layout of Swedish wheels (omni or mecanum); see the package documentation.
@@ -215,94 +245,128 @@ fn hash_f64(x: f64, h: &mut impl Hasher) {
 
 #[pymethods]
 impl PyLayout {
-    /// The paper's radial wheels: motor axes at `axis_angles` (rad from the x axis), contact
-    /// points `distances` m from the centre along them, rollers at `roller_angles` (rad).
+    /// The paper's radial wheels: motor axes at `axis_angles` (rad from the x axis; or
+    /// `axis_angles_deg`), contact points `distances` m from the centre along them, rollers
+    /// at `roller_angles` (rad; or `roller_angles_deg`).
     #[new]
-    #[pyo3(signature = (axis_angles, distances = None, roller_angles = None), text_signature = "(axis_angles, distances=1.0, roller_angles=0.0)")]
+    #[pyo3(
+        signature = (axis_angles = None, distances = None, roller_angles = None, *, axis_angles_deg = None, roller_angles_deg = None),
+        text_signature = "(axis_angles=None, distances=1.0, roller_angles=0.0, *, axis_angles_deg=None, roller_angles_deg=None)"
+    )]
     fn new(
-        axis_angles: &Bound<'_, PyAny>,
+        py: Python<'_>,
+        axis_angles: Option<&Bound<'_, PyAny>>,
         distances: Option<&Bound<'_, PyAny>>,
         roller_angles: Option<&Bound<'_, PyAny>>,
+        axis_angles_deg: Option<&Bound<'_, PyAny>>,
+        roller_angles_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         Ok(guard(|| {
-            let (axis, single) = scalars(axis_angles, "axis_angles")?;
+            let (axis, single) = angle_values(
+                py,
+                axis_angles,
+                axis_angles_deg,
+                "axis_angles",
+                Kind::Periodic,
+                Turn::Within,
+                Error::Layout,
+            )?
+            .ok_or_else(|| missing("axis_angles"))?;
             if single {
                 return Err(Error::Shape("axis_angles: expected shape (n,), got a number".into()));
-            }
-            for a in &axis {
-                angle(*a, "axis_angles")?;
             }
             let n = axis.len();
             let distances = match distances {
                 Some(d) => vector(d, n, "distances")?,
                 None => vec![1.0; n],
             };
-            let rollers = match roller_angles {
-                Some(r) => angles(r, n, "roller_angles")?,
-                None => vec![0.0; n],
-            };
+            let rollers = layout_angles(py, roller_angles, roller_angles_deg, n, "roller_angles", Kind::Bounded)?
+                .unwrap_or_else(|| vec![0.0; n]);
             Self::from_recipe(Recipe::Radial { axis, distances, rollers })
         })?)
     }
 
-    /// Wheels at `positions` ((n, 2), m) driving along `drive_angles` (rad), rollers at
-    /// `roller_angles` (rad; 0 omni, +-pi/4 mecanum).
+    /// Wheels at `positions` ((n, 2), m) driving along `drive_angles` (rad; or
+    /// `drive_angles_deg`), rollers at `roller_angles` (rad, 0 omni, +-pi/4 mecanum; or
+    /// `roller_angles_deg`).
     #[staticmethod]
-    #[pyo3(signature = (positions, drive_angles, roller_angles = None), text_signature = "(positions, drive_angles, roller_angles=0.0)")]
+    #[pyo3(
+        signature = (positions, drive_angles = None, roller_angles = None, *, drive_angles_deg = None, roller_angles_deg = None),
+        text_signature = "(positions, drive_angles=None, roller_angles=0.0, *, drive_angles_deg=None, roller_angles_deg=None)"
+    )]
     fn from_wheels(
+        py: Python<'_>,
         positions: &Bound<'_, PyAny>,
-        drive_angles: &Bound<'_, PyAny>,
+        drive_angles: Option<&Bound<'_, PyAny>>,
         roller_angles: Option<&Bound<'_, PyAny>>,
+        drive_angles_deg: Option<&Bound<'_, PyAny>>,
+        roller_angles_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         Ok(guard(|| {
             let positions = points(positions, "positions")?;
             let n = positions.len();
-            let drive = angles(drive_angles, n, "drive_angles")?;
-            let rollers = match roller_angles {
-                Some(r) => angles(r, n, "roller_angles")?,
-                None => vec![0.0; n],
-            };
+            let drive = layout_angles(py, drive_angles, drive_angles_deg, n, "drive_angles", Kind::Periodic)?
+                .ok_or_else(|| missing("drive_angles"))?;
+            let rollers = layout_angles(py, roller_angles, roller_angles_deg, n, "roller_angles", Kind::Bounded)?
+                .unwrap_or_else(|| vec![0.0; n]);
             Self::from_recipe(Recipe::Wheels { positions, drive, rollers })
         })?)
     }
 
-    /// The paper's symmetric four-wheel robot: motor axes at `phi` rad, wheels
-    /// `robot_radius` m from the centre; wheel 0 front-right, 1 front-left, 2 rear-left,
-    /// 3 rear-right (the paper's wheels 1 to 4).
+    /// The paper's symmetric four-wheel robot: motor axes at `phi` rad (or `phi_deg`),
+    /// wheels `robot_radius` m from the centre; wheel 0 front-right, 1 front-left, 2
+    /// rear-left, 3 rear-right (the paper's wheels 1 to 4).
     #[staticmethod]
-    #[pyo3(signature = (phi, robot_radius = None), text_signature = "(phi, robot_radius=1.0)")]
-    fn symmetric4(phi: &Bound<'_, PyAny>, robot_radius: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (phi = None, robot_radius = None, *, phi_deg = None), text_signature = "(phi=None, robot_radius=1.0, *, phi_deg=None)")]
+    fn symmetric4(
+        py: Python<'_>,
+        phi: Option<&Bound<'_, PyAny>>,
+        robot_radius: Option<&Bound<'_, PyAny>>,
+        phi_deg: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         Ok(guard(|| {
-            let phi = angle(number(phi, "phi")?, "phi")?;
+            let phi = layout_angle(py, phi, phi_deg, "phi", Kind::Bounded)?.ok_or_else(|| missing("phi"))?;
             let radius = robot_radius.map_or(Ok(1.0), |r| number(r, "robot_radius"))?;
             Self::from_recipe(Recipe::Symmetric4 { phi, radius })
         })?)
     }
 
-    /// The paper's asymmetric robot: front motor axes at `phi`, rear at `theta` (rad).
+    /// The paper's asymmetric robot: front motor axes at `phi`, rear at `theta` (rad; or
+    /// `phi_deg`, `theta_deg`).
     #[staticmethod]
-    #[pyo3(signature = (phi, theta, robot_radius = None), text_signature = "(phi, theta, robot_radius=1.0)")]
+    #[pyo3(
+        signature = (phi = None, theta = None, robot_radius = None, *, phi_deg = None, theta_deg = None),
+        text_signature = "(phi=None, theta=None, robot_radius=1.0, *, phi_deg=None, theta_deg=None)"
+    )]
     fn asymmetric4(
-        phi: &Bound<'_, PyAny>,
-        theta: &Bound<'_, PyAny>,
+        py: Python<'_>,
+        phi: Option<&Bound<'_, PyAny>>,
+        theta: Option<&Bound<'_, PyAny>>,
         robot_radius: Option<&Bound<'_, PyAny>>,
+        phi_deg: Option<&Bound<'_, PyAny>>,
+        theta_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         Ok(guard(|| {
-            let phi = angle(number(phi, "phi")?, "phi")?;
-            let theta = angle(number(theta, "theta")?, "theta")?;
+            let phi = layout_angle(py, phi, phi_deg, "phi", Kind::Bounded)?.ok_or_else(|| missing("phi"))?;
+            let theta = layout_angle(py, theta, theta_deg, "theta", Kind::Bounded)?.ok_or_else(|| missing("theta"))?;
             let radius = robot_radius.map_or(Ok(1.0), |r| number(r, "robot_radius"))?;
             Self::from_recipe(Recipe::Asymmetric4 { phi, theta, radius })
         })?)
     }
 
     /// `n` radial omni wheels `robot_radius` m from the centre, wheel `k` at the angle
-    /// `offset + 2 pi k / n` rad (`n = 3`: the kiwi robot).
+    /// `offset + 2 pi k / n` rad (or `offset_deg`; `n = 3`: the kiwi robot).
     #[staticmethod]
-    #[pyo3(signature = (n, robot_radius = None, offset = None), text_signature = "(n, robot_radius=1.0, offset=0.0)")]
+    #[pyo3(
+        signature = (n, robot_radius = None, offset = None, *, offset_deg = None),
+        text_signature = "(n, robot_radius=1.0, offset=0.0, *, offset_deg=None)"
+    )]
     fn regular(
+        py: Python<'_>,
         n: &Bound<'_, PyAny>,
         robot_radius: Option<&Bound<'_, PyAny>>,
         offset: Option<&Bound<'_, PyAny>>,
+        offset_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         Ok(guard(|| {
             let count: usize = if n.is_instance_of::<pyo3::types::PyBool>() {
@@ -311,7 +375,7 @@ impl PyLayout {
                 n.extract::<usize>().map_err(|_| Error::Layout(format!("n: expected a wheel count, got {n}")))?
             };
             let radius = robot_radius.map_or(Ok(1.0), |r| number(r, "robot_radius"))?;
-            let offset = angle(offset.map_or(Ok(0.0), |o| number(o, "offset"))?, "offset")?;
+            let offset = layout_angle(py, offset, offset_deg, "offset", Kind::Periodic)?.unwrap_or(0.0);
             Self::from_recipe(Recipe::Regular { n: count, radius, offset })
         })?)
     }
@@ -427,25 +491,34 @@ impl PyLayout {
         Ok(guard(|| self.inner.make_consistent(py, &batch(wheel_speeds, self.inner.n(), "wheel_speeds")?))?)
     }
 
-    /// The share (0..1) of the motion the rollers provide along heading(s) in rad (Fig. 9).
-    fn roller_share<'py>(&self, py: Python<'py>, direction: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    /// The share (0..1) of the motion the rollers provide along heading(s) in rad (or
+    /// `direction_deg`; Fig. 9).
+    #[pyo3(signature = (direction = None, *, direction_deg = None))]
+    fn roller_share<'py>(
+        &self,
+        py: Python<'py>,
+        direction: Option<&Bound<'py, PyAny>>,
+        direction_deg: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         Ok(guard(|| {
-            let (h, single) = scalars(direction, "direction")?;
+            let (h, single) = directions(py, direction, direction_deg)?;
             let out = h.iter().map(|x| self.inner.roller_share(*x)).collect::<Result<Vec<f64>>>()?;
             scalars_out(py, out, single)
         })?)
     }
 
-    /// Effective motors along heading(s) in rad (Fig. 4); `healthy` masks failed motors.
-    #[pyo3(signature = (direction, healthy = None))]
+    /// Effective motors along heading(s) in rad (or `direction_deg`; Fig. 4); `healthy`
+    /// masks failed motors.
+    #[pyo3(signature = (direction = None, healthy = None, *, direction_deg = None))]
     fn effective_motors<'py>(
         &self,
         py: Python<'py>,
-        direction: &Bound<'py, PyAny>,
+        direction: Option<&Bound<'py, PyAny>>,
         healthy: Option<&Bound<'py, PyAny>>,
+        direction_deg: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         Ok(guard(|| {
-            let (h, single) = scalars(direction, "direction")?;
+            let (h, single) = directions(py, direction, direction_deg)?;
             let n = self.inner.n();
             let mask = match healthy.filter(|h| !h.is_none()) {
                 Some(h) => crate::arrays::mask(h, n, "healthy", Error::Shape)?,
@@ -456,17 +529,19 @@ impl PyLayout {
         })?)
     }
 
-    /// The top speed (m/s) of a pure translation along heading(s) in rad when no rim may
-    /// exceed `max_wheel_speed` m/s.
+    /// The top speed (m/s) of a pure translation along heading(s) in rad (or
+    /// `direction_deg`) when no rim may exceed `max_wheel_speed` m/s.
+    #[pyo3(signature = (direction = None, max_wheel_speed = None, *, direction_deg = None))]
     fn top_speed<'py>(
         &self,
         py: Python<'py>,
-        direction: &Bound<'py, PyAny>,
-        max_wheel_speed: &Bound<'py, PyAny>,
+        direction: Option<&Bound<'py, PyAny>>,
+        max_wheel_speed: Option<&Bound<'py, PyAny>>,
+        direction_deg: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         Ok(guard(|| {
-            let (h, single) = scalars(direction, "direction")?;
-            let limit = number(max_wheel_speed, "max_wheel_speed")?;
+            let (h, single) = directions(py, direction, direction_deg)?;
+            let limit = number(max_wheel_speed.ok_or_else(|| missing_number("max_wheel_speed"))?, "max_wheel_speed")?;
             let out = h.iter().map(|x| self.inner.top_speed(*x, limit)).collect::<Result<Vec<f64>>>()?;
             scalars_out(py, out, single)
         })?)

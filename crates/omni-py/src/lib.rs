@@ -12,6 +12,7 @@
 use numpy::PyArrayMethods;
 use pyo3::prelude::*;
 
+mod angles;
 mod arrays;
 mod controller;
 mod dispatch;

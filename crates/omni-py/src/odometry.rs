@@ -7,6 +7,7 @@ use omni_core::odometry::{Odometry, Pose};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
+use crate::angles;
 use crate::arrays::{batch, real, scalars};
 use crate::errors::{Error, Result, guard};
 
@@ -16,16 +17,6 @@ struct State {
     gyro_weight: f64,
     /// Updates since `start`: vx, vy, omega, dt, has gyro, gyro (6 numbers each).
     events: Vec<f64>,
-}
-
-fn pose_of(obj: Option<&Bound<'_, PyAny>>) -> Result<[f64; 3]> {
-    let Some(obj) = obj.filter(|o| !o.is_none()) else { return Ok([0.0; 3]) };
-    let b = batch(obj, 3, "pose")?;
-    let d = b.data();
-    if !b.single || !d.iter().all(|x| x.is_finite()) {
-        return Err(Error::Shape("pose: expected finite (x, y, heading)".into()));
-    }
-    Ok([d[0], d[1], d[2]])
 }
 
 fn weight(obj: Option<&Bound<'_, PyAny>>) -> Result<f64> {
@@ -93,11 +84,23 @@ pub fn _restore_odometry(pose: [f64; 3], gyro_weight: f64, events: &[u8]) -> PyR
 
 #[pymethods]
 impl PyOdometry {
-    /// Starts at `pose` (x, y, heading; default the origin).
+    /// Starts at `pose` (x, y, heading in m, m, rad; or (x, y) with `heading_deg`; default
+    /// the origin).
     #[new]
-    #[pyo3(signature = (pose = None, gyro_weight = None), text_signature = "(pose=None, gyro_weight=0.0)")]
-    fn new(pose: Option<&Bound<'_, PyAny>>, gyro_weight: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        Ok(guard(|| PyOdometry::make(pose_of(pose)?, weight(gyro_weight)?, &[]))?)
+    #[pyo3(
+        signature = (pose = None, gyro_weight = None, *, heading_deg = None),
+        text_signature = "(pose=None, gyro_weight=0.0, *, heading_deg=None)"
+    )]
+    fn new(
+        py: Python<'_>,
+        pose: Option<&Bound<'_, PyAny>>,
+        gyro_weight: Option<&Bound<'_, PyAny>>,
+        heading_deg: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        Ok(guard(|| {
+            let start = angles::pose(py, pose, heading_deg)?.unwrap_or([0.0; 3]);
+            PyOdometry::make(start, weight(gyro_weight)?, &[])
+        })?)
     }
 
     /// The pose (x, y, heading) in m, m, rad; heading in (-pi, pi].
@@ -137,10 +140,12 @@ impl PyOdometry {
         self.pose(py)
     }
 
-    /// Moves the pose to `pose` (x, y, heading), e.g. from a camera fix.
-    fn reset(&self, pose: &Bound<'_, PyAny>) -> PyResult<()> {
+    /// Moves the pose to `pose` (x, y, heading; or (x, y) with `heading_deg`), e.g. from a
+    /// camera fix.
+    #[pyo3(signature = (pose, *, heading_deg = None))]
+    fn reset(&self, py: Python<'_>, pose: &Bound<'_, PyAny>, heading_deg: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         Ok(guard(|| {
-            let p = pose_of(Some(pose))?;
+            let p = angles::pose(py, Some(pose), heading_deg)?.unwrap_or([0.0; 3]);
             let mut s = self.lock()?;
             s.odometry.reset(Pose { x: p[0], y: p[1], heading: p[2] });
             // A reset starts the record afresh: the state is the new pose.
@@ -202,9 +207,11 @@ impl PyOdometry {
 }
 
 /// The poses (k, 3) after each of `twists` (k, 3) held for `dt` s (a number or (k,)), from
-/// `pose` (default the origin), the rotation blended with `gyro_rates` (k,) by `gyro_weight`.
+/// `pose` (x, y, heading, or (x, y) with `heading_deg`; default the origin), the rotation
+/// blended with `gyro_rates` (k,) by `gyro_weight`.
 #[pyfunction]
-#[pyo3(signature = (twists, dt, pose = None, gyro_rates = None, gyro_weight = None))]
+#[pyo3(signature = (twists, dt, pose = None, gyro_rates = None, gyro_weight = None, *, heading_deg = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn integrate_odometry<'py>(
     py: Python<'py>,
     twists: &Bound<'py, PyAny>,
@@ -212,6 +219,7 @@ pub fn integrate_odometry<'py>(
     pose: Option<&Bound<'py, PyAny>>,
     gyro_rates: Option<&Bound<'py, PyAny>>,
     gyro_weight: Option<&Bound<'py, PyAny>>,
+    heading_deg: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
     Ok(guard(|| {
         let b = batch(twists, 3, "twists")?;
@@ -231,7 +239,7 @@ pub fn integrate_odometry<'py>(
             }
             _ => None,
         };
-        let mut o = start(pose_of(pose)?, weight(gyro_weight)?);
+        let mut o = start(angles::pose(py, pose, heading_deg)?.unwrap_or([0.0; 3]), weight(gyro_weight)?);
         let mut out = Vec::with_capacity(k * 3);
         for r in 0..k {
             let dt = if one_dt { dts[0] } else { dts[r] };

@@ -123,9 +123,12 @@ def test_degree_trap(make) -> None:  # type: ignore[no-untyped-def]
 
 def test_angles_within_a_turn_are_radians_and_strings_are_rejected() -> None:
     od.Layout.symmetric4(-2 * np.pi + 0.5, 0.08)  # inside [-2 pi, 2 pi]: accepted
-    for bad in ("0.5", b"0.5", True, None, [0.5]):
+    for bad in ("0.5", b"0.5", True, [0.5]):
         with pytest.raises(od.LayoutError, match="phi: expected a real number"):
             od.Layout.symmetric4(bad, 0.08)  # type: ignore[arg-type]
+    # None is phi not given (phi_deg may give it instead).
+    with pytest.raises(od.LayoutError, match="phi: missing"):
+        od.Layout.symmetric4(None, 0.08)
     with pytest.raises(od.LayoutError, match="robot_radius: expected a real number"):
         od.Layout.symmetric4(0.5, "0.08")  # type: ignore[arg-type]
     with pytest.raises(od.LayoutError, match="mass: expected a real number"):

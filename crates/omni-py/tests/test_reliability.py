@@ -220,6 +220,7 @@ def _outcome(call: Any) -> Any:
         return e
 
 
+@pytest.mark.filterwarnings("ignore::omnidrive.UnitWarning")  # fuzzed whole numbers look like degrees
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(x=anything, k=st.integers(0, len(LAYOUTS) - 1), method=st.sampled_from(
     ["to_wheel_speeds", "to_twist", "slip_residual", "make_consistent", "roller_share", "effective_motors", "top_speed"]))
@@ -231,6 +232,7 @@ def test_fuzz_layout_methods(x: Any, k: int, method: str) -> None:
         assert np.all(np.isfinite(out)), (x, out)
 
 
+@pytest.mark.filterwarnings("ignore::omnidrive.UnitWarning")  # fuzzed whole numbers look like degrees
 @settings(max_examples=300, deadline=None)
 @given(args=st.lists(st.one_of(floats, st.text(max_size=2), st.none(), st.integers(-10, 10)), min_size=3, max_size=3),
        kind=st.sampled_from(["symmetric4", "asymmetric4", "mecanum", "regular"]))

@@ -49,6 +49,7 @@ from .errors import (
     ScenarioError,
     ScenarioNotFoundError,
     ShapeError,
+    UnitWarning,
 )
 
 __all__ = [
@@ -73,6 +74,7 @@ __all__ = [
     "ShapeError",
     "SimResult",
     "StepResult",
+    "UnitWarning",
     "WiringReport",
     "analyse_wiring",
     "apply_overrides",

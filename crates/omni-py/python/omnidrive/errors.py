@@ -55,6 +55,13 @@ class InternalError(OmniError, RuntimeError):
     any internal panic into this error, so no ``PanicException`` ever reaches Python."""
 
 
+class UnitWarning(UserWarning):
+    """An angle given in radians that looks like degrees: a whole number from 3 to 360 that is
+    not a plausible radian value of its argument (``Layout.symmetric4(5)``, ``Odometry([0, 0,
+    90])``, ``effective_motors(90)``). Give the ``_deg`` keyword (``phi_deg=5``) for degrees,
+    or ``numpy.radians``; docs/PYTHON.md lists the rule per argument."""
+
+
 __all__ = [
     "ControllerError",
     "InternalError",
@@ -66,4 +73,5 @@ __all__ = [
     "ScenarioError",
     "ScenarioNotFoundError",
     "ShapeError",
+    "UnitWarning",
 ]
