@@ -31,8 +31,33 @@ fn write_error(path: &str) -> impl Fn(std::io::Error) -> Error + '_ {
     move |source| Error::Output { path: path.to_string(), source }
 }
 
-/// Writes the replay page of a run: the log as column names and float64 columns, the
+/// The replay page of a run (the interpreter released while it is written).
+fn page(
+    py: Python<'_>,
+    names: Vec<String>,
+    columns: Vec<PyReadonlyArray1<'_, f64>>,
+    summary: &str,
+    scenario: &str,
+) -> Result<String> {
+    let (cols, s, g) = inputs(names, columns, scenario)?;
+    py.detach(|| omni_sim::report::html(&RunData { columns: &cols, summary, scenario: &s, geometry: &g }))
+        .map_err(Error::Shape)
+}
+
+/// The replay page of a run as text: the log as column names and float64 columns, the
 /// summary and the scenario as JSON.
+#[pyfunction]
+fn report_html(
+    py: Python<'_>,
+    names: Vec<String>,
+    columns: Vec<PyReadonlyArray1<'_, f64>>,
+    summary: &str,
+    scenario: &str,
+) -> PyResult<String> {
+    Ok(guard(|| page(py, names, columns, summary, scenario))?)
+}
+
+/// Writes the replay page of a run (arguments as `report_html`).
 #[pyfunction]
 fn write_report(
     py: Python<'_>,
@@ -42,13 +67,7 @@ fn write_report(
     summary: &str,
     scenario: &str,
 ) -> PyResult<()> {
-    Ok(guard(|| {
-        let (cols, s, g) = inputs(names, columns, scenario)?;
-        let page = py
-            .detach(|| omni_sim::report::html(&RunData { columns: &cols, summary, scenario: &s, geometry: &g }))
-            .map_err(Error::Shape)?;
-        std::fs::write(path, page).map_err(write_error(path))
-    })?)
+    Ok(guard(|| std::fs::write(path, page(py, names, columns, summary, scenario)?).map_err(write_error(path)))?)
 }
 
 /// Writes a run as an MCAP file (arguments as `write_report`).
@@ -76,6 +95,7 @@ fn write_mcap(
 
 /// Adds the functions to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(report_html, m)?)?;
     m.add_function(wrap_pyfunction!(write_report, m)?)?;
     m.add_function(wrap_pyfunction!(write_mcap, m)?)?;
     Ok(())

@@ -150,6 +150,36 @@ def distinct_colours(rgb: Any) -> int:
     return len(np.unique((c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]))
 
 
+def test_the_inline_replay_runs_in_its_iframe_offline(demo: tuple[od.SimResult, Path], tmp_path: Path) -> None:
+    """SimResult.replay() as a notebook shows it: the page in an iframe's srcdoc, sandboxed to
+    its scripts, inside another page. It becomes ready, draws, and asks for nothing."""
+    exe = _need_browser()
+    from playwright.sync_api import sync_playwright
+
+    result, _ = demo
+    wrapper = tmp_path / "notebook.html"
+    wrapper.write_text(f"<!DOCTYPE html><html><body>{result.replay(600)._repr_html_()}</body></html>", encoding="utf-8")
+    url = wrapper.resolve().as_uri()
+    requests: list[str] = []
+    errors: list[str] = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport=VIEWPORT)
+        page.on("request", lambda r: requests.append(r.url))
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_selector("iframe")
+        frame = page.frames[1]
+        frame.wait_for_function("document.documentElement.dataset.omniReady === '1'", timeout=15_000)
+        t0, t1 = frame.evaluate("omniReplay.range()")
+        frame.evaluate(f"omniReplay.seek({(t0 + t1) / 2})")
+        pose = frame.evaluate("omniReplay.robotPose()")
+        browser.close()
+    assert errors == []
+    assert requests == [url]  # the srcdoc page loads nothing
+    assert_pose_matches_log(result, pose)
+
+
 def test_demo_report_is_small_and_offline(demo: tuple[od.SimResult, Path]) -> None:
     _, path = demo
     text = path.read_text(encoding="utf-8")

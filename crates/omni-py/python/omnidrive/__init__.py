@@ -27,6 +27,7 @@ from ._estimation import (
 from ._core import __version__ as __version__
 from ._faults import Faults
 from ._sim import (
+    Replay,
     Scenario,
     SimResult,
     apply_overrides,
@@ -67,6 +68,7 @@ __all__ = [
     "OutputError",
     "ParamsNotFoundError",
     "PoseEstimator",
+    "Replay",
     "Robot",
     "Scenario",
     "ScenarioError",

@@ -252,6 +252,20 @@ class SimResult:
         columns = [np.ascontiguousarray(self.log[n], dtype=np.float64).reshape(-1) for n in names]
         return names, columns, json.dumps(_finite_or_none(self.summary)), json.dumps(self.scenario)
 
+    def replay(self, height: int = 720) -> Replay:
+        """The run's replay page (as :meth:`to_html` writes it) for a notebook: a cell ending in
+        ``result.replay()`` shows it inline, in an iframe ``height`` pixels high."""
+        return Replay(_core.report_html(*self._export_args()), height)
+
+    def show(self, height: int = 720) -> None:
+        """Shows the replay page inline in a notebook (IPython's ``display`` of
+        :meth:`replay`), wherever it is called in a cell."""
+        try:
+            from IPython.display import display
+        except ImportError as e:
+            raise ImportError("SimResult.show needs IPython (a notebook); to_html(path) writes the page") from e
+        display(self.replay(height))  # type: ignore[no-untyped-call]
+
     def to_html(self, path: str | os.PathLike[str]) -> None:
         """Writes the run's replay page (``report.html``): one self-contained file that opens
         offline in a browser, with the robot moving, its paths, forces, slip events and
@@ -263,6 +277,26 @@ class SimResult:
         ``/scene/robot``, poses, one JSON topic per signal group; times are the simulated
         time in nanoseconds)."""
         _core.write_mcap(os.fspath(path), *self._export_args())
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A run's replay page (:meth:`SimResult.replay`), shown inline by a notebook: the page in an
+    iframe's ``srcdoc``, sandboxed to its own scripts. It needs nothing from the network (the
+    page's Content-Security-Policy forbids every request), so it works offline and in a saved
+    notebook."""
+
+    page: str = field(repr=False)
+    height: int = 720
+
+    def _repr_html_(self) -> str:
+        return (
+            f'<iframe srcdoc="{html.escape(self.page, quote=True)}" sandbox="allow-scripts" '
+            f'style="width: 100%; height: {int(self.height)}px; border: 0" title="omnidrive replay"></iframe>'
+        )
+
+    def __repr__(self) -> str:
+        return f"<omnidrive.Replay: a replay page of {len(self.page):,} characters; display it in a notebook>"
 
 
 def _table_doc() -> str:

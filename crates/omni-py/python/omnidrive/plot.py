@@ -2,7 +2,8 @@
 
 Needs matplotlib (``pip install 'omnidrive[plot]'``). The functions behave like those of
 matplotlib's own plotting libraries: each draws on ``ax`` when given (else on a new figure
-of the current pyplot backend, so notebooks show it) and returns the :class:`Figure`; none
+of the current pyplot backend, so notebooks show it, once, also when the cell ends in the
+call) and returns the :class:`Figure`; none
 changes the backend, closes a figure or touches global state. Wheels are numbered 0 to
 n-1, as in the log's columns. Writing files is separate: :func:`save`, and
 :func:`save_paper_figures` and :func:`save_run`, which the command line uses and which draw on
@@ -29,6 +30,60 @@ if TYPE_CHECKING:
 MISSING = "omnidrive.plot needs matplotlib: pip install 'omnidrive[plot]'"
 
 
+_FIGURE: type[Figure] | None = None
+#: Cells IPython started since a figure of omnidrive's was first shown ([count]).
+_CELLS = [0]
+_COUNTING: set[int] = set()
+
+
+def _new_cell() -> None:
+    _CELLS[0] += 1
+
+
+def _figure_class() -> type[Figure]:
+    """matplotlib's Figure, shown by IPython at most once per cell.
+
+    A cell ending in ``plot.run(r)`` returned the figure, which IPython showed as the cell's
+    result, and the inline backend showed it again when the cell ended (it shows every new
+    pyplot figure): twice. This Figure shows itself on the first display of a cell and skips
+    the others (IPython's ``pre_execute`` event counts the cells), so the result and the
+    backend's display are one picture, and a cell that only assigns the figure still shows
+    it once."""
+    global _FIGURE
+    if _FIGURE is None:
+        from matplotlib.figure import Figure
+
+        class OmniFigure(Figure):
+            _shown_in: int | None = None
+
+            def _ipython_display_(self) -> None:
+                from IPython import get_ipython
+                from IPython.display import publish_display_data
+
+                shell = get_ipython()
+                if shell is None:
+                    return
+                if id(shell) not in _COUNTING:
+                    shell.events.register("pre_execute", _new_cell)
+                    _COUNTING.add(id(shell))
+                if self._shown_in == _CELLS[0]:
+                    return
+                self._shown_in = _CELLS[0]
+                # What IPython's DisplayFormatter.format gives, without this method again.
+                data: dict[str, Any] = {}
+                metadata: dict[str, Any] = {}
+                for mime, formatter in shell.display_formatter.formatters.items():
+                    out = formatter(self)
+                    if isinstance(out, tuple):
+                        out, metadata[mime] = out
+                    if out is not None:
+                        data[mime] = out
+                publish_display_data(data, metadata)  # type: ignore[no-untyped-call]
+
+        _FIGURE = OmniFigure
+    return _FIGURE
+
+
 def _axes(ax: Axes | None, figsize: tuple[float, float], polar: bool = False) -> tuple[Figure, Axes]:
     """``ax`` and its figure, or a new pyplot figure (the backend stays as it is)."""
     if ax is not None:
@@ -42,7 +97,7 @@ def _axes(ax: Axes | None, figsize: tuple[float, float], polar: bool = False) ->
         import matplotlib.pyplot as plt
     except ImportError as e:
         raise ImportError(MISSING) from e
-    fig = plt.figure(figsize=figsize)
+    fig = plt.figure(figsize=figsize, FigureClass=_figure_class())
     new = fig.add_subplot(projection="polar") if polar else fig.add_subplot()
     return fig, new
 
@@ -250,7 +305,7 @@ def run(result: SimResult, *, fig: Figure | None = None) -> Figure:
             import matplotlib.pyplot as plt
         except ImportError as e:
             raise ImportError(MISSING) from e
-        fig = plt.figure(figsize=(13, 9))
+        fig = plt.figure(figsize=(13, 9), FigureClass=_figure_class())
     axes = fig.subplots(2, 2).ravel()
     for ax, draw in zip(axes, RUN_PLOTS.values()):
         draw(result, ax=ax)
