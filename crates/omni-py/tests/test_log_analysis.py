@@ -147,7 +147,9 @@ def _small_log() -> tuple[od.Layout, dict[str, Any]]:
 
 def test_the_small_log_is_accepted() -> None:
     layout, args = _small_log()
-    fit = od.calibrate(layout, **args)
+    # Accepted, and said to be too short to trust (2 windows for 4 wheels).
+    with pytest.warns(od.CalibrationWarning, match="2 of 2 windows used"):
+        fit = od.calibrate(layout, **args)
     assert fit.used >= 1
     np.testing.assert_allclose(fit.radius_scales, 1.0, atol=0.01)
 

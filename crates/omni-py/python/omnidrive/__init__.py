@@ -40,6 +40,7 @@ from ._sim import (
 )
 from ._units import rim_speed, wheel_angular_speed
 from .errors import (
+    CalibrationWarning,
     ControllerError,
     InternalError,
     LayoutError,
@@ -55,6 +56,7 @@ from .errors import (
 
 __all__ = [
     "CalibrationFit",
+    "CalibrationWarning",
     "Controller",
     "ControllerError",
     "EstimatedPath",

@@ -5,6 +5,8 @@ simulator with its analysis from a log."""
 from __future__ import annotations
 
 import json
+import math
+import warnings
 from dataclasses import dataclass, fields
 from typing import Any, NoReturn
 
@@ -23,7 +25,7 @@ from ._sim import (
     default_scenario,
     simulate,
 )
-from .errors import ScenarioError, ShapeError
+from .errors import CalibrationWarning, ScenarioError, ShapeError
 
 __all__ = [
     "CalibrationFit",
@@ -186,6 +188,10 @@ def calibrate(
     A SimResult's log gives exactly these arrays (``t``, ``measured_k``, its pose-sensor frames
     with ``t`` as their arrival, ``slip_flag``) and takes the same path.
 
+    Warns (:class:`~omnidrive.CalibrationWarning`) when the fit cannot be trusted: fewer than
+    two windows per wheel were used, or a wheel's standard deviation exceeds both its
+    correction and the tolerance (0.5 % of the radius, 0.5 degree of angle).
+
     Raises :class:`ShapeError` for a wrong shape (``wheel_speeds`` not (k, n)), NaN in ``t``
     or the fixes, a non-increasing ``t``, a missing array; :class:`ScenarioError` without
     frames, when no window could be used, for a bad ``window`` or a run not logged every
@@ -201,9 +207,43 @@ def calibrate(
     else:
         raise ScenarioError(f"source: expected an omnidrive.SimResult or Layout, got {type(source).__name__}")
     layout, scales, offsets, rstd, astd, windows, used = out
-    return CalibrationFit(
+    fit = CalibrationFit(
         layout, np.asarray(scales), np.asarray(offsets), np.asarray(rstd), np.asarray(astd), windows, used
     )
+    _warn_if_untrustworthy(fit)
+    return fit
+
+
+#: A calibration is trusted with at least this many windows used per wheel (each window gives
+#: three equations, each wheel has two unknowns: three times as many equations as unknowns).
+MIN_WINDOWS_PER_WHEEL = 2
+#: The tolerances below which a standard deviation is always acceptable: 0.5 % of the radius,
+#: 0.5 degree of drive angle (what the shipped calibration drive is checked to within).
+RADIUS_TOLERANCE = 0.005
+ANGLE_TOLERANCE = math.radians(0.5)
+
+
+def _warn_if_untrustworthy(fit: CalibrationFit) -> None:
+    """A :class:`CalibrationWarning` when too few windows were used, or a wheel's standard
+    deviation exceeds both its correction and the tolerance (the fit cannot tell the
+    correction from zero)."""
+    n = len(fit.radius_scales)
+    problems = []
+    if fit.used < MIN_WINDOWS_PER_WHEEL * n:
+        problems.append(f"{fit.used} of {fit.windows} windows used (at least {MIN_WINDOWS_PER_WHEEL * n} needed)")
+    radius = np.flatnonzero(fit.radius_std > np.maximum(np.abs(fit.radius_scales - 1.0), RADIUS_TOLERANCE))
+    angle = np.flatnonzero(fit.angle_std > np.maximum(np.abs(fit.angle_offsets), ANGLE_TOLERANCE))
+    for what, wheels, std in (("radius", radius, fit.radius_std), ("angle", angle, fit.angle_std)):
+        if len(wheels):
+            shown = ", ".join(f"{k} ({std[k]:.3g})" for k in wheels)
+            problems.append(f"the {what} uncertainty of wheel(s) {shown} exceeds the correction and the tolerance")
+    if problems:
+        warnings.warn(
+            "calibrate: the fit cannot be trusted: " + "; ".join(problems)
+            + ". Drive in every direction and turn, as scenarios/calibration_drive.toml does.",
+            CalibrationWarning,
+            stacklevel=3,
+        )
 
 
 @dataclass(frozen=True)

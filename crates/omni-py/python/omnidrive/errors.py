@@ -62,7 +62,15 @@ class UnitWarning(UserWarning):
     or ``numpy.radians``; docs/PYTHON.md lists the rule per argument."""
 
 
+class CalibrationWarning(UserWarning):
+    """A wheel calibration (:func:`omnidrive.calibrate`) that cannot be trusted: too few
+    reference windows were used, or a wheel's uncertainty exceeds both its correction and the
+    tolerance. The fit is still returned; drive as ``scenarios/calibration_drive.toml`` does
+    (every direction, turning) for one that calibrates."""
+
+
 __all__ = [
+    "CalibrationWarning",
     "ControllerError",
     "InternalError",
     "LayoutError",
