@@ -53,7 +53,7 @@ def test_a_failed_run_leaves_no_directory_and_no_traceback(tmp_path: Path) -> No
 def test_without_matplotlib_one_line_and_no_traceback(tmp_path: Path) -> None:
     out = cli("figures", "--out", str(tmp_path / "f"), block_matplotlib=True)
     assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert out.stderr.strip() == "omnidrive: omnidrive.plot needs matplotlib: pip install 'omnidrive[plot]'"
+    assert out.stderr.strip() == "omnidrive: omnidrive.plot needs matplotlib: pip install matplotlib (omnidrive's plot extra)"
     scen = tmp_path / "s.toml"
     scen.write_text("[sim]\nduration = 0.2\n")
     out = cli("simulate", str(scen), "--out", str(tmp_path / "s"), block_matplotlib=True)

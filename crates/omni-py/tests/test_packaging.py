@@ -4,6 +4,7 @@ it, PEP 639 license metadata, and the wheel recipe's flags for every platform.""
 from __future__ import annotations
 
 import importlib.metadata
+import importlib.resources
 import re
 import subprocess
 import sys
@@ -56,3 +57,32 @@ def test_wheel_recipe_flags_exist() -> None:
     assert ci.returncode == 0, ci.stderr
     for runner in ("ubuntu", "macos", "windows"):
         assert re.search(rf"runs-on: .*{runner}", ci.stdout) or runner in ci.stdout
+
+
+def test_the_shipped_scenarios_are_package_data_of_the_wheel() -> None:
+    """scenarios/*.toml ship in the wheel (omnidrive/scenarios/): omnidrive.scenarios() lists
+    them and load_scenario (and simulate) take a name; a path still works. Under CI the
+    package is the wheel scripts/test-all built and installed, whose file list must hold them."""
+    root = CRATE.parents[1] / "scenarios"
+    names = sorted(p.stem for p in root.glob("*.toml"))
+    assert len(names) >= 13 and "demo" in names and "calibration_drive" in names
+    assert od.scenarios() == names
+    for name in names:
+        assert od.load_scenario(name) == od.load_scenario(root / f"{name}.toml"), name
+    with pytest.raises(od.ScenarioNotFoundError, match="no shipped scenario named 'dmeo'") as info:
+        od.load_scenario("dmeo")
+    assert isinstance(info.value, FileNotFoundError)
+    files = {str(f).replace("\\", "/") for f in importlib.metadata.files("omnidrive") or []}
+    if "omnidrive/__init__.py" not in files:  # an editable install (maturin develop): no wheel to read
+        if os_environ_ci():
+            pytest.fail("under CI the tests run against the installed wheel (scripts/test-all)")
+        pytest.skip("an editable install: the wheel's file list is checked against the installed wheel")
+    assert {f"omnidrive/scenarios/{n}.toml" for n in names} <= files
+    shipped = Path(str(importlib.resources.files("omnidrive"))) / "scenarios"
+    assert root.resolve() not in shipped.resolve().parents and shipped.resolve() != root.resolve()
+
+
+def os_environ_ci() -> bool:
+    import os
+
+    return bool(os.environ.get("CI"))

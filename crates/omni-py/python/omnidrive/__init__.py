@@ -35,6 +35,7 @@ from ._sim import (
     fig10,
     load_scenario,
     scenario_for,
+    scenarios,
     simulate,
     simulate_batch,
 )
@@ -90,6 +91,7 @@ __all__ = [
     "load_scenario",
     "rim_speed",
     "scenario_for",
+    "scenarios",
     "simulate",
     "simulate_batch",
     "wheel_angular_speed",

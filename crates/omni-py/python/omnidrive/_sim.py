@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import html
+import importlib.resources
 import itertools
 import json
 import math
@@ -15,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._core import Layout, Robot
-from .errors import ScenarioError, ShapeError
+from .errors import ScenarioError, ScenarioNotFoundError, ShapeError
 from .tables import log_columns, summary_keys
 
 FloatArray = np.ndarray[Any, np.dtype[np.float64]]
@@ -46,11 +47,38 @@ def default_scenario(demo: bool = True) -> Scenario:
     return out
 
 
+def _shipped() -> Any:
+    """The folder of the scenarios shipped in the package (``scenarios/*.toml``)."""
+    return importlib.resources.files("omnidrive") / "scenarios"
+
+
+def scenarios() -> list[str]:
+    """The names of the scenarios shipped with omnidrive (the repository's ``scenarios/*.toml``,
+    package data of the wheel), for :func:`load_scenario` and :func:`simulate`: ``"demo"``,
+    ``"calibration_drive"``, ..."""
+    folder = _shipped()
+    if not folder.is_dir():
+        return []
+    return sorted(f.name[: -len(".toml")] for f in folder.iterdir() if f.name.endswith(".toml"))
+
+
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Reads a TOML scenario file, with every key (unknown keys are errors naming their
-    line; a missing file is a :class:`~omnidrive.errors.ScenarioNotFoundError`, also a
-    ``FileNotFoundError``)."""
-    out: Scenario = json.loads(_core.load_scenario(os.fspath(path)))
+    """Reads a TOML scenario file, or a shipped scenario by its name (``"demo"``: one of
+    :func:`scenarios`; a name is a string without a folder or a suffix), with every key
+    (unknown keys are errors naming their line; a missing file or an unknown name is a
+    :class:`~omnidrive.errors.ScenarioNotFoundError`, also a ``FileNotFoundError``)."""
+    text = os.fspath(path)
+    if isinstance(path, str) and os.sep not in text and "/" not in text and not os.path.splitext(text)[1]:
+        names = scenarios()
+        if text not in names:
+            raise ScenarioNotFoundError(
+                2, f"no shipped scenario named {text!r} (shipped: {', '.join(names) or 'none'})", text
+            )
+        with importlib.resources.as_file(_shipped() / f"{text}.toml") as file:
+            text = os.fspath(file)
+            out: Scenario = json.loads(_core.load_scenario(text))
+        return out
+    out = json.loads(_core.load_scenario(text))
     return out
 
 
@@ -314,7 +342,8 @@ def _run_jsons(scenarios: Sequence[str], labels: Sequence[str] | None = None) ->
 
 
 def simulate(scenario: ScenarioLike = None) -> SimResult:
-    """Runs a scenario (TOML path or dict; None: the demo) and returns its result."""
+    """Runs a scenario (TOML path, a shipped scenario's name, or dict; None: the demo) and
+    returns its result."""
     return _run_jsons([json.dumps(_resolve(scenario))])[0]
 
 

@@ -1,6 +1,6 @@
 """Pictures: the paper's Fig. 4, 9 and 10, and the signals of a simulation run.
 
-Needs matplotlib (``pip install 'omnidrive[plot]'``). The functions behave like those of
+Needs matplotlib (``pip install matplotlib``: omnidrive's ``plot`` extra). The functions behave like those of
 matplotlib's own plotting libraries: each draws on ``ax`` when given (else on a new figure
 of the current pyplot backend, so notebooks show it, once, also when the cell ends in the
 call) and returns the :class:`Figure`; none
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-MISSING = "omnidrive.plot needs matplotlib: pip install 'omnidrive[plot]'"
+MISSING = "omnidrive.plot needs matplotlib: pip install matplotlib (omnidrive's plot extra)"
 
 
 _FIGURE: type[Figure] | None = None

@@ -24,7 +24,7 @@ Two controllers are understood, with their parameters as ros2_controllers docume
 
 A parameter file is the YAML a launch file loads: ``<controller>: {ros__parameters: {...}}``
 (any nesting of namespaces and ``/**`` wildcards); a dict may be that or the parameters
-themselves. Reading YAML needs PyYAML (``pip install 'omnidrive[ros2]'``).
+themselves. Reading YAML needs PyYAML (``pip install pyyaml``: omnidrive's ``ros2`` extra).
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def _load(source: str | os.PathLike[str] | Mapping[str, Any]) -> Mapping[str, An
     try:
         import yaml
     except ImportError as e:  # pragma: no cover - exercised without the extra
-        raise LayoutError("reading a ROS 2 parameter file needs PyYAML: pip install 'omnidrive[ros2]'") from e
+        raise LayoutError("reading a ROS 2 parameter file needs PyYAML: pip install pyyaml (omnidrive's ros2 extra)") from e
     try:
         with open(path, encoding="utf-8") as fh:
             data = yaml.safe_load(fh)
