@@ -22,6 +22,7 @@ from ._estimation import (
     analyse_wiring,
     calibrate,
     estimate,
+    scenario_layout,
     wiring_self_test,
 )
 from ._core import __version__ as __version__
@@ -91,6 +92,7 @@ __all__ = [
     "load_scenario",
     "rim_speed",
     "scenario_for",
+    "scenario_layout",
     "scenarios",
     "simulate",
     "simulate_batch",

@@ -29,6 +29,7 @@ from .errors import CalibrationWarning, ScenarioError, ShapeError
 
 __all__ = [
     "CalibrationFit",
+    "scenario_layout",
     "EstimatedPath",
     "WiringReport",
     "analyse_wiring",
@@ -39,7 +40,10 @@ __all__ = [
 
 
 def scenario_layout(scenario: ScenarioLike) -> Layout:
-    """The layout a scenario's robot runs with (the firmware's nominal geometry)."""
+    """The :class:`Layout` a scenario's robot runs with: the firmware's nominal geometry (a
+    TOML path, a shipped scenario's name, a dict or None for the demo), as a list of wheels
+    (``kind == "from_wheels"``). A ``robot.mismatch`` is the plant's, not the firmware's: it is
+    not in this layout, which is what :func:`calibrate` and :class:`PoseEstimator` need."""
     return _core._scenario_layout_of(json.dumps(_resolve(scenario)))
 
 
