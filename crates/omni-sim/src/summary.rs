@@ -33,6 +33,9 @@ pub struct Summary {
     pub tracking_rms: f64,
     /// Largest tracking error.
     pub tracking_max: f64,
+    /// For twist-profile runs, the RMS speed error to the raw command (m/s): what the
+    /// limits (acceleration, wheel speed) and the loops together leave; `None` for waypoint runs.
+    pub command_error_rms: Option<f64>,
     /// Distance of the final position from the target (last waypoint, or the pose the
     /// command integrates to), m.
     pub final_position_error_m: f64,
@@ -110,13 +113,18 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
     let col = |name: &str| log.column(name).unwrap_or(&[]);
     let t = col("t");
     let waypoints = command.segments.is_empty() && !command.waypoints.is_empty();
-    let (metric, errors): (&str, Vec<f64>) = if waypoints {
-        ("cross-track distance (m)", col("cross_track").to_vec())
+    // The body-frame speed error of the true twist to a logged twist (x and y columns).
+    let speed_error = |x: &str, y: &str| -> Vec<f64> {
+        let (vx, vy, rx, ry) = (col("vx"), col("vy"), col(x), col(y));
+        (0..t.len()).map(|k| (vx[k] - rx[k]).hypot(vy[k] - ry[k])).collect()
+    };
+    let (metric, errors, command_error_rms): (&str, Vec<f64>, Option<f64>) = if waypoints {
+        ("cross-track distance (m)", col("cross_track").to_vec(), None)
     } else {
-        let (vx, vy, cx, cy) = (col("vx"), col("vy"), col("cmd_vx"), col("cmd_vy"));
         (
             "speed error to the limited reference (m/s)",
-            (0..t.len()).map(|k| ((vx[k] - cx[k]).powi(2) + (vy[k] - cy[k]).powi(2)).sqrt()).collect(),
+            speed_error("ref_vx", "ref_vy"),
+            Some(rms(&speed_error("cmd_vx", "cmd_vy"))),
         )
     };
     let (target, target_heading) = match command.waypoints.last() {
@@ -186,6 +194,7 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         tracking_metric: metric.into(),
         tracking_rms: rms(&errors),
         tracking_max: max_abs(&errors),
+        command_error_rms,
         final_position_error_m,
         final_heading_error_deg,
         slip_events: events.len(),
@@ -237,6 +246,11 @@ impl Summary {
             ("simulated time".into(), format!("{:.2} s, {} wheels", self.duration_s, self.wheels)),
             (format!("tracking error RMS, {}", self.tracking_metric), format!("{:.4}", self.tracking_rms)),
             (format!("tracking error max, {}", self.tracking_metric), format!("{:.4}", self.tracking_max)),
+        ];
+        if let Some(e) = self.command_error_rms {
+            rows.push(("speed error RMS to the raw command".into(), format!("{e:.4} m/s")));
+        }
+        rows.extend([
             (
                 "final pose error".into(),
                 format!("{:.4} m, {:.2} deg", self.final_position_error_m, self.final_heading_error_deg),
@@ -277,7 +291,7 @@ impl Summary {
                 self.motor_failure_detected_after_ms.map_or("-".into(), |ms| format!("after {ms:.0} ms")),
             ),
             ("energy balance".into(), format!("error {:.1e} J", self.energy_balance_error_j)),
-        ];
+        ]);
         if let (Some(w), Some(m)) = (&self.wiring, self.wiring_margin) {
             rows.push(("wiring self-test".into(), format!("{w} (margin {m:.1})")));
         }

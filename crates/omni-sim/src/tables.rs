@@ -82,6 +82,7 @@ pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
     ("tracking_metric", "-", "what the tracking error measures (cross-track distance or speed error)"),
     ("tracking_rms", "m or m/s", "RMS tracking error"),
     ("tracking_max", "m or m/s", "largest tracking error"),
+    ("command_error_rms", "m/s", "twist profiles: RMS speed error to the raw command (None for waypoint runs)"),
     ("final_position_error_m", "m", "distance of the final position from the target"),
     ("final_heading_error_deg", "deg", "heading error at the end"),
     ("slip_events", "count", "slip events in the ground truth (a wheel slipping faster than 5 cm/s)"),

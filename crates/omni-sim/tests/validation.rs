@@ -409,3 +409,33 @@ fn a_late_camera_is_still_fused() {
     let (est, odo) = (rms(col("est_x"), col("est_y")), rms(col("odo_x"), col("odo_y")));
     assert!(est < 0.1 * odo, "estimate {est} m RMS against wheel odometry {odo} m");
 }
+
+/// `tracking_rms` of a twist-profile run is what its label says: the speed error to the
+/// controller's limited reference (`ref_vx`, `ref_vy`), not to the raw command, which the
+/// acceleration limit only reaches after a ramp. A clean 1 m/s cruise tracks its reference
+/// within a few mm/s (0.168 m/s when it was computed against the command); the error to the
+/// command is reported beside it. Both recomputed here from the log's columns.
+#[test]
+fn tracking_is_measured_against_the_limited_reference() {
+    let mut s = Scenario::default();
+    s.sim.duration = 2.0;
+    s.command.segments = vec![omni_sim::scenario::SegmentSpec {
+        duration: 2.0,
+        vx: 1.0,
+        vy: 0.0,
+        omega: 0.0,
+        frame: omni_core::Frame::Body,
+    }];
+    let r = run(&s, &mut |_| {}).unwrap();
+    let col = |n: &str| r.log.column(n).unwrap();
+    let error = |x: &str, y: &str| {
+        let (vx, vy, rx, ry) = (col("vx"), col("vy"), col(x), col(y));
+        ((0..vx.len()).map(|k| (vx[k] - rx[k]).powi(2) + (vy[k] - ry[k]).powi(2)).sum::<f64>() / vx.len() as f64).sqrt()
+    };
+    let (to_reference, to_command) = (error("ref_vx", "ref_vy"), error("cmd_vx", "cmd_vy"));
+    let summary = &r.summary;
+    assert!((summary.tracking_rms - to_reference).abs() < 1e-12, "{} vs {to_reference}", summary.tracking_rms);
+    assert!(summary.tracking_rms < 0.01, "{}", summary.tracking_rms);
+    let command = summary.command_error_rms.unwrap();
+    assert!((command - to_command).abs() < 1e-12 && command > 0.1, "{command} vs {to_command}");
+}
