@@ -57,6 +57,14 @@ pub struct Allocator<T: Real, const N: usize> {
     c: SMatrix<T, 3, N>,
     /// The full `C`.
     c_full: SMatrix<T, 3, N>,
+    /// `D` with its rotation column divided by the radius (all three columns in m/s), the
+    /// matrix whose healthy rows decide, by the layout's own rule, whether the robot is
+    /// still omnidirectional, and whose Gram matrix the allocation inverts.
+    d_scaled: SMatrix<T, N, 3>,
+    /// The mass matrix `M_eff` of `C = M_eff^-1 D^T` with its rotation row divided by the
+    /// radius, `S^-1 M_eff` for `S = diag(1, 1, R)`: times an acceleration it gives the
+    /// generalised force with the torque as a force at the radius (N).
+    mass_scaled: Matrix3<T>,
     /// Least-norm (or, when degraded, least-squares) right inverse of `c`.
     allocation: SMatrix<T, N, 3>,
     /// Scale of the rotation row that makes the three rows commensurate (m).
@@ -138,11 +146,19 @@ impl<T: Real, const N: usize> Allocator<T, N> {
     ///
     /// See [`Self::allocate`].
     pub fn new(robot: &Robot<T, N>) -> Self {
+        let radius = robot.layout().radius();
+        let s_inv = Matrix3::from_diagonal(&Vector3::new(T::one(), T::one(), radius.recip()));
+        let mut d_scaled = *robot.layout().velocity_coupling();
+        d_scaled.column_mut(2).unscale_mut(radius);
+        // M_eff = D^T C+ (C+ = (D+)^T M_eff), in the scaled units.
+        let mass = robot.layout().velocity_coupling().transpose() * robot.force_coupling_pinv();
         let mut a = Self {
             c: *robot.force_coupling(),
             c_full: *robot.force_coupling(),
+            d_scaled,
+            mass_scaled: s_inv * mass,
             allocation: *robot.force_coupling_pinv(),
-            radius: robot.layout().radius(),
+            radius,
             healthy: [true; N],
             omnidirectional: true,
             choice: N > 3,
@@ -153,8 +169,10 @@ impl<T: Real, const N: usize> Allocator<T, N> {
     }
 
     /// Which motors give torque. A failed motor's force is always exactly zero. The robot stays
-    /// omnidirectional while the healthy columns of `C` have rank 3 (well conditioned);
-    /// otherwise it is degraded and [`Self::allocate`] gives the least-squares best.
+    /// omnidirectional while the healthy rows of `D` pass the layout constructors' own test
+    /// ([`pinv::spans_every_motion`]), so a layout that was accepted is omnidirectional with
+    /// every motor healthy, whatever its mass and inertia; otherwise it is degraded and
+    /// [`Self::allocate`] gives the least-squares best.
     pub fn set_healthy(&mut self, healthy: [bool; N]) {
         self.healthy = healthy;
         self.c = self.c_full;
@@ -163,17 +181,31 @@ impl<T: Real, const N: usize> Allocator<T, N> {
                 col.fill(T::zero());
             }
         }
-        // Rows scaled to m/s^2 (rotation times R): the metric of the least-squares fallback.
-        let s = Vector3::new(T::one(), T::one(), self.radius);
-        let cs = Matrix3::from_diagonal(&s) * self.c;
-        let rcond = pinv::reciprocal_condition(&cs.transpose(), T::one());
-        self.omnidirectional = rcond >= pinv::min_reciprocal_condition::<T>();
+        let mut dh = self.d_scaled;
+        for (mut row, ok) in dh.row_iter_mut().zip(healthy) {
+            if !ok {
+                row.fill(T::zero());
+            }
+        }
+        // Rotation scaled by R: accelerations in m/s^2, the metric of both solutions.
+        let s = Matrix3::from_diagonal(&Vector3::new(T::one(), T::one(), self.radius));
+        self.omnidirectional = pinv::spans_every_motion(&dh, T::one());
         self.choice = self.omnidirectional && healthy.iter().filter(|h| **h).count() > 3;
-        let gram: Matrix3<T> = cs * cs.transpose();
-        let inverse = if self.omnidirectional { gram.try_inverse() } else { None };
-        let floor = pinv::min_reciprocal_condition::<T>() * pinv::min_reciprocal_condition::<T>();
-        let gram_pinv = inverse.unwrap_or_else(|| sym3::psd_pseudoinverse(&gram, floor));
-        self.allocation = cs.transpose() * gram_pinv * Matrix3::from_diagonal(&s);
+        let inverse = if self.omnidirectional { (dh.transpose() * dh).try_inverse() } else { None };
+        self.allocation = match inverse {
+            // The least-norm solution of C_h f = a, i.e. of D_h^T f = M_eff a: with
+            // D_h = dh S, f = D_h (D_h^T D_h)^-1 M_eff a = dh (dh^T dh)^-1 S^-1 M_eff a. Only
+            // the Gram matrix of dh is inverted, the matrix the layout's conditioning rule is
+            // about, so the mass matrix cannot spoil it.
+            Some(g_inv) => dh * g_inv * self.mass_scaled,
+            None => {
+                // Degraded: the least-squares best in accelerations (m/s^2, rotation times R).
+                let cs = s * self.c;
+                let gram: Matrix3<T> = cs * cs.transpose();
+                let floor = pinv::min_reciprocal_condition::<T>() * pinv::min_reciprocal_condition::<T>();
+                cs.transpose() * sym3::psd_pseudoinverse(&gram, floor) * s
+            }
+        };
         self.facets.rebuild(&self.c, &healthy);
     }
 

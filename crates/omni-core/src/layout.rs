@@ -169,7 +169,7 @@ impl<T: Real, const N: usize> Layout<T, N> {
         if !d.iter().all(|x| x.is_finite()) {
             return Err(Error::NonFinite { what: "wheel geometry", wheel: None });
         }
-        if pinv::reciprocal_condition(&d, radius) < min_reciprocal_condition::<T>() {
+        if !pinv::spans_every_motion(&d, radius) {
             return Err(Error::RankDeficient);
         }
         let d_pinv = match closed_form {

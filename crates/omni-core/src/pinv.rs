@@ -72,6 +72,17 @@ pub fn reciprocal_condition<T: Real, const N: usize>(d: &SMatrix<T, N, 3>, radiu
     if hi > T::zero() && lo > T::zero() { real::sqrt(lo / hi) } else { T::zero() }
 }
 
+/// The one conditioning rule of the crate: true when the wheels with rows in `d` (a failed
+/// or removed wheel's row zero) span every planar motion well enough to be driven exactly,
+/// i.e. [`reciprocal_condition`] `>= ` [`min_reciprocal_condition`]. The layout
+/// constructors refuse a layout for which it is false; the allocator and the slip monitor
+/// ask it of the healthy (or remaining) rows. The robot's mass and inertia do not enter:
+/// the allocation inverts `D_h^T D_h` and multiplies by the mass matrix afterwards, so
+/// every layout accepted is driven exactly whatever its `alpha`.
+pub fn spans_every_motion<T: Real, const N: usize>(d: &SMatrix<T, N, 3>, radius: T) -> bool {
+    reciprocal_condition(d, radius) >= min_reciprocal_condition::<T>()
+}
+
 /// The smallest [`reciprocal_condition`] a layout may have: `max(1e-3, 64 sqrt(eps))`,
 /// i.e. 1e-3 in f64 and about 0.022 in f32. Forming `D^T D` squares the condition
 /// number, so this keeps the relative error of `D+` below about `1e-9` (f64) and `3e-4`

@@ -156,8 +156,7 @@ impl<T: Real, const N: usize> SlipMonitor<T, N> {
             for (k, slot) in without.iter_mut().enumerate() {
                 let mut d = *layout.velocity_coupling();
                 d.row_mut(k).fill(T::zero());
-                let ok = pinv::reciprocal_condition(&d, layout.radius()) >= pinv::min_reciprocal_condition::<T>();
-                *slot = if ok { pinv::general(&d) } else { None };
+                *slot = if pinv::spans_every_motion(&d, layout.radius()) { pinv::general(&d) } else { None };
             }
         }
         Self {

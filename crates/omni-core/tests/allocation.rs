@@ -606,3 +606,102 @@ fn heading_pair_stays_exact() {
     run::<f64>((1e-15, 1e-12, 1e-10));
     run::<f32>((2e-7, 1e-4, 2e-5));
 }
+
+/// A layout is refused, or it is driven exactly: one conditioning rule for the constructors
+/// and the allocator. The review's reproduction (three wheels, `alpha = 1.22`, in f32: `D`'s
+/// reciprocal condition 0.0248 passes the f32 floor of 0.0221) passed `Layout`, `Robot` and
+/// `Controller::new`, but the allocator judged the conditioning of `M^-1 D^T` (0.0206)
+/// instead, called it degraded with every motor healthy and gave (0.947, -0.026, -1.178)
+/// for (1, 0, 0) m/s^2.
+fn reviewed_layout_is_driven_exactly<T: omni_core::Real>(tolerance: f64) {
+    let c = |x: f64| nalgebra::convert::<f64, T>(x);
+    let wheels = [
+        Wheel::new(c(-0.010438), c(-0.298004), c(4.745011), T::zero()),
+        Wheel::new(c(-0.063837), c(0.077587), c(5.774506), T::zero()),
+        Wheel::new(c(0.025995), c(-0.167811), c(4.970580), T::zero()),
+    ];
+    let robot = Robot::with_alpha(Layout::<T, 3>::from_wheels(wheels).unwrap(), c(3.660121), c(1.222065)).unwrap();
+    let allocator = Allocator::new(&robot);
+    assert!(allocator.is_omnidirectional());
+    let wanted = Acceleration::new(T::one(), T::zero(), T::zero());
+    let a = allocator.allocate(&wanted, &SVector::from_element(c(1e6)), AllocationMode::LeastEnergy);
+    assert!((a.achieved.to_vector() - wanted.to_vector()).norm() < c(tolerance), "{:?}", a.achieved);
+    // Through the controller: a step never reports DEGRADED with every motor healthy.
+    let base =
+        omni_core::presets::small_size_controller(&omni_core::presets::small_size_robot::<T>().unwrap()).unwrap();
+    let config = omni_core::ControllerConfig::<T, 3> {
+        traction_limits: SVector::from_element(c(5.0)),
+        motors: [base.motors[0]; 3],
+        mode: base.mode,
+        translation: base.translation,
+        rotation: base.rotation,
+        wheel: base.wheel,
+        translation_every: 1,
+        rotation_every: 1,
+        limits: base.limits,
+        load_transfer: None,
+        allocation: AllocationMode::LeastEnergy,
+        slip: base.slip,
+        command_timeout: base.command_timeout,
+        gyro_weight: T::zero(),
+        plausibility: base.plausibility,
+        motor_monitor: base.motor_monitor,
+    };
+    let mut controller = omni_core::Controller::new(robot, config).unwrap();
+    let m = omni_core::Measurements { wheel_speeds: SVector::<T, 3>::zeros(), gyro_rate: None };
+    let out = controller.step(Some(omni_core::Command::body(Twist::new(T::one(), T::zero(), T::zero()))), &m, c(1e-3));
+    assert!(out.status.omnidirectional && !out.status.faults.contains(omni_core::Faults::DEGRADED));
+}
+
+#[test]
+fn the_reviewed_layout_is_driven_exactly() {
+    reviewed_layout_is_driven_exactly::<f32>(1e-4);
+    reviewed_layout_is_driven_exactly::<f64>(1e-12);
+}
+
+/// Every random three- and four-wheel layout that `Layout` and `Robot` accept (any mass and
+/// `alpha` they accept, no filter of our own) is omnidirectional to the allocator with every
+/// motor healthy, and its least-energy forces give the wanted acceleration to the scalar's
+/// precision; in f64 and in f32. 20,000 layouts each (the review found 11 of 3,600 wrong).
+fn accepted_layouts_are_driven_exactly<T: omni_core::Real, const N: usize>() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(N as u64 * 1000 + core::mem::size_of::<T>() as u64);
+    let c = |x: f64| nalgebra::convert::<f64, T>(x);
+    let (mut accepted, mut worst) = (0, T::zero());
+    for _ in 0..20_000 {
+        let wheels: [Wheel<T>; N] = core::array::from_fn(|_| {
+            let (x, y): (f64, f64) = (rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
+            Wheel::new(c(x), c(y), c(rng.random_range(0.0..std::f64::consts::TAU)), T::zero())
+        });
+        let (mass, alpha): (f64, f64) = (rng.random_range(0.5..20.0), rng.random_range(0.05..3.0));
+        let Ok(layout) = Layout::<T, N>::from_wheels(wheels) else { continue };
+        let Ok(robot) = Robot::with_alpha(layout, c(mass), c(alpha)) else { continue };
+        accepted += 1;
+        let allocator = Allocator::new(&robot);
+        assert!(allocator.is_omnidirectional(), "accepted but degraded: {wheels:?} mass {mass} alpha {alpha}");
+        let r = robot.layout().radius();
+        for wanted in [Acceleration::new(c(1.0), T::zero(), T::zero()), Acceleration::new(c(-0.3), c(0.7), c(2.0) / r)]
+        {
+            let a = allocator.allocate(&wanted, &SVector::from_element(c(1e9)), AllocationMode::LeastEnergy);
+            // Errors in m/s^2, rotation times R.
+            let e = a.achieved.to_vector() - wanted.to_vector();
+            let err = (e.x * e.x + e.y * e.y + e.z * e.z * r * r).sqrt();
+            let scale =
+                (wanted.ax * wanted.ax + wanted.ay * wanted.ay + wanted.omega_dot * wanted.omega_dot * r * r).sqrt();
+            worst = worst.max(err / scale);
+        }
+    }
+    eprintln!("N = {N}, {} bytes: {accepted} of 20,000 accepted, worst relative error {worst:?}", size_of::<T>());
+    assert!(accepted > 5_000, "{accepted}");
+    // The accuracy the conditioning rule admits: the Gram matrix squares the condition number.
+    let rcond = pinv::min_reciprocal_condition::<T>();
+    assert!(worst < c(64.0) * T::default_epsilon() / (rcond * rcond), "worst relative error {worst:?}");
+}
+
+#[test]
+fn every_accepted_layout_is_driven_exactly() {
+    accepted_layouts_are_driven_exactly::<f64, 3>();
+    accepted_layouts_are_driven_exactly::<f64, 4>();
+    accepted_layouts_are_driven_exactly::<f32, 3>();
+    accepted_layouts_are_driven_exactly::<f32, 4>();
+}
