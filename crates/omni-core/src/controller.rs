@@ -265,7 +265,7 @@ impl<T: Real> Plausibility<T> {
 #[cfg_attr(
     feature = "serde",
     serde(
-        try_from = "crate::serde_impls::ControllerConfigUnchecked<T, N>",
+        try_from = "crate::serde_impls::UncheckedConfig<T, N>",
         bound(deserialize = "T: Real + serde::Deserialize<'de>")
     )
 )]
@@ -341,6 +341,17 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         positive(self.command_timeout, "command_timeout")?;
         in_range(self.gyro_weight, "gyro_weight", 0.0, 1.0)?;
         self.plausibility.validate()?;
+        // A sample faster than the wheel-speed limit must stay believable: a plausibility
+        // bound below the limit would brake the robot at speeds it was told to drive.
+        let limit = self.limits.max_wheel_speed;
+        if self.plausibility.max_wheel_speed < limit {
+            return Err(Error::OutOfRange {
+                what: "plausibility.max_wheel_speed",
+                wheel: None,
+                min: nalgebra::try_convert(limit).unwrap_or(f64::NAN),
+                max: f64::INFINITY,
+            });
+        }
         if let Some(m) = &self.motor_monitor {
             m.validate()?;
         }

@@ -39,6 +39,18 @@ pub enum Error {
         /// Largest allowed value (inclusive; infinity for none).
         max: f64,
     },
+    /// A setting that may be zero (off) is neither zero nor within `[min, max]`: a gain of
+    /// 1e-50 is a typo whose products vanish in the scalar's precision, not a small gain.
+    ZeroOrOutOfRange {
+        /// The field.
+        what: &'static str,
+        /// The wheel, for per-wheel settings.
+        wheel: Option<usize>,
+        /// Smallest allowed non-zero value (inclusive).
+        min: f64,
+        /// Largest allowed value (inclusive).
+        max: f64,
+    },
     /// The roller angle of a wheel is too close to +-90 degrees: its rollers would then
     /// be parallel to the motor axis and the wheel could not drive at all.
     RollerAngle {
@@ -56,7 +68,8 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if let Error::NonFinite { wheel: Some(k), .. }
         | Error::NonPositive { wheel: Some(k), .. }
-        | Error::OutOfRange { wheel: Some(k), .. } = self
+        | Error::OutOfRange { wheel: Some(k), .. }
+        | Error::ZeroOrOutOfRange { wheel: Some(k), .. } = self
         {
             write!(f, "wheel {k}: ")?;
         }
@@ -69,6 +82,9 @@ impl fmt::Display for Error {
                 } else {
                     write!(f, "{what} must be a number from {min} to {max}")
                 }
+            }
+            Error::ZeroOrOutOfRange { what, min, max, .. } => {
+                write!(f, "{what} must be 0 or a number from {min} to {max}")
             }
             Error::RollerAngle { wheel } => write!(
                 f,
@@ -97,6 +113,15 @@ pub(crate) fn in_range<T: crate::real::Real>(x: T, what: &'static str, min: f64,
     if x.is_finite() && x >= lo && x <= hi { Ok(x) } else { Err(Error::OutOfRange { what, wheel: None, min, max }) }
 }
 
+/// Returns `Ok(x)` when `x` is zero or `min <= x <= max` (so never for NaN), else
+/// [`Error::ZeroOrOutOfRange`].
+pub(crate) fn zero_or_in_range<T: crate::real::Real>(x: T, what: &'static str, min: f64, max: f64) -> Result<T, Error> {
+    if x == T::zero() {
+        return Ok(x);
+    }
+    in_range(x, what, min, max).map_err(|_| Error::ZeroOrOutOfRange { what, wheel: None, min, max })
+}
+
 /// Returns `Ok(x)` when `x` is finite and strictly positive.
 pub(crate) fn positive<T: crate::real::Real>(x: T, what: &'static str) -> Result<T, Error> {
     if finite(x, what)? > T::zero() { Ok(x) } else { Err(Error::NonPositive { what, wheel: None }) }
@@ -109,6 +134,9 @@ impl Error {
             Error::NonFinite { what, .. } => Error::NonFinite { what, wheel: Some(wheel) },
             Error::NonPositive { what, .. } => Error::NonPositive { what, wheel: Some(wheel) },
             Error::OutOfRange { what, min, max, .. } => Error::OutOfRange { what, wheel: Some(wheel), min, max },
+            Error::ZeroOrOutOfRange { what, min, max, .. } => {
+                Error::ZeroOrOutOfRange { what, wheel: Some(wheel), min, max }
+            }
             other => other,
         }
     }

@@ -98,6 +98,8 @@ pub use nalgebra;
 pub use odometry::{Odometry, Pose};
 pub use pid::{Pid, PidConfig};
 pub use real::Real;
+#[cfg(feature = "serde")]
+pub use serde_impls::UncheckedConfig;
 pub use slip::{SlipConfig, SlipMonitor};
 pub use wheel::Wheel;
 

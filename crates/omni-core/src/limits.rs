@@ -33,7 +33,7 @@ pub enum Priority {
     feature = "serde",
     serde(
         try_from = "crate::serde_impls::MotionLimitsUnchecked<T>",
-        bound(deserialize = "T: Real + serde::Deserialize<'de>")
+        bound(serialize = "T: Real + serde::Serialize", deserialize = "T: Real + serde::Deserialize<'de>")
     )
 )]
 pub struct MotionLimits<T> {
@@ -42,7 +42,9 @@ pub struct MotionLimits<T> {
     /// Largest angular acceleration, rad/s^2.
     pub max_angular_acceleration: T,
     /// Largest translational jerk, m/s^3; `None` for no jerk limit. The angular jerk limit is
-    /// scaled from it by `max_angular_acceleration / max_acceleration`.
+    /// scaled from it by `max_angular_acceleration / max_acceleration`. A non-finite value
+    /// cannot be serialised (JSON would write `null`, which reads back as no limit).
+    #[cfg_attr(feature = "serde", serde(serialize_with = "crate::serde_impls::serialize_finite_option"))]
     pub max_jerk: Option<T>,
     /// Largest rim speed of any wheel, m/s.
     pub max_wheel_speed: T,

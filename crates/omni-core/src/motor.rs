@@ -44,23 +44,32 @@ pub struct DcMotor<T> {
 }
 
 impl<T: Real> DcMotor<T> {
-    /// Checks that every parameter is finite and positive, the efficiency in `(0, 1]`.
+    /// Checks that every parameter is finite and positive, the efficiency in `(0, 1]`, and
+    /// each of a magnitude a drive can have, so that the derived gains stay finite and normal
+    /// in `f32` (a wheel radius of 1e-30 m put infinities into the controller's state):
+    /// resistance 1e-4 to 1e3 ohm, torque and back-EMF constants 1e-5 to 10, gear ratio 0.01
+    /// to 1e4, supply 0.1 to 1e4 V, current limit 1e-3 to 1e4 A, wheel radius 1 mm to 10 m,
+    /// 1 to 1e9 encoder ticks per wheel revolution.
     ///
     /// # Errors
     ///
     /// [`Error::NonPositive`], [`Error::NonFinite`] or [`Error::OutOfRange`] naming the first
     /// parameter out of range (`"motor.efficiency"`).
     pub fn validate(self) -> Result<Self, Error> {
-        positive(self.resistance, "motor.resistance")?;
-        positive(self.torque_constant, "motor.torque_constant")?;
-        positive(self.back_emf_constant, "motor.back_emf_constant")?;
-        positive(self.gear_ratio, "motor.gear_ratio")?;
-        positive(self.efficiency, "motor.efficiency")?;
-        in_range(self.efficiency, "motor.efficiency", 0.0, 1.0)?;
-        positive(self.supply_voltage, "motor.supply_voltage")?;
-        positive(self.current_limit, "motor.current_limit")?;
-        positive(self.wheel_radius, "motor.wheel_radius")?;
-        positive(self.ticks_per_wheel_revolution, "motor.ticks_per_wheel_revolution")?;
+        for (x, what, min, max) in [
+            (self.resistance, "motor.resistance", 1e-4, 1e3),
+            (self.torque_constant, "motor.torque_constant", 1e-5, 10.0),
+            (self.back_emf_constant, "motor.back_emf_constant", 1e-5, 10.0),
+            (self.gear_ratio, "motor.gear_ratio", 1e-2, 1e4),
+            (self.efficiency, "motor.efficiency", 0.0, 1.0),
+            (self.supply_voltage, "motor.supply_voltage", 0.1, 1e4),
+            (self.current_limit, "motor.current_limit", 1e-3, 1e4),
+            (self.wheel_radius, "motor.wheel_radius", 1e-3, 10.0),
+            (self.ticks_per_wheel_revolution, "motor.ticks_per_wheel_revolution", 1.0, 1e9),
+        ] {
+            positive(x, what)?;
+            in_range(x, what, min, max)?;
+        }
         Ok(self)
     }
 

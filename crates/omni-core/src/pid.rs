@@ -11,7 +11,15 @@
 
 use nalgebra::SVector;
 
-use crate::error::{Error, in_range, positive};
+use crate::error::{Error, in_range, positive, zero_or_in_range};
+
+/// The smallest non-zero gain or filter constant accepted (in its own unit): below it the
+/// gain's products vanish in `f32` (a `ki` of 1e-50 times `dt` and an error underflows),
+/// so it is a typo, not a gain. Zero stays allowed: the term is off.
+pub const MIN_GAIN: f64 = 1e-9;
+/// The largest gain or filter constant accepted: beyond it one tick's output overflows `f32`
+/// for ordinary errors.
+pub const MAX_GAIN: f64 = 1e9;
 use crate::real::{self, Real};
 
 /// Gains and limits of a [`Pid`]; validated by [`PidConfig::new`].
@@ -84,12 +92,14 @@ impl<T: Real> PidConfig<T> {
         Ok(c)
     }
 
-    /// Checks the gains: finite and non-negative, `output_limit` finite and positive (a
-    /// negative gain is positive feedback, a NaN turns the loop off: both are errors).
+    /// Checks the gains: finite and non-negative, each zero or within [`MIN_GAIN`] to
+    /// [`MAX_GAIN`], `output_limit` finite and positive (a negative gain is positive feedback,
+    /// a NaN turns the loop off, a gain of 1e-50 underflows: all are errors).
     ///
     /// # Errors
     ///
     /// [`Error::OutOfRange`] for a gain or filter constant that is negative or not finite,
+    /// [`Error::ZeroOrOutOfRange`] for one that is neither zero nor of a usable magnitude,
     /// [`Error::NonPositive`] or [`Error::NonFinite`] for an `output_limit` that is not a strictly
     /// positive number.
     pub fn validate(&self) -> Result<(), Error> {
@@ -101,6 +111,7 @@ impl<T: Real> PidConfig<T> {
             [(self.kp, f.kp), (self.ki, f.ki), (self.kd, f.kd), (self.derivative_filter, f.derivative_filter)]
         {
             in_range(x, what, 0.0, f64::INFINITY)?;
+            zero_or_in_range(x, what, MIN_GAIN, MAX_GAIN)?;
         }
         positive(self.output_limit, f.output_limit)?;
         Ok(())

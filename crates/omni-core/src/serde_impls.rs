@@ -159,10 +159,27 @@ unchecked_twin!(MotorMonitorConfig, MotorMonitorConfigUnchecked, "MotorMonitorCo
     debounce: u16,
 });
 
-/// An unchecked [`ControllerConfig`], its parts unchecked too (checked once, as a whole).
+/// A [`ControllerConfig`] as stored, not yet validated: the same format, every part
+/// unchecked. Deserialising a `ControllerConfig` validates it, but formats whose errors
+/// carry no message (postcard: "Serde Deserialization Error") then cannot say which field is
+/// out of range; deserialise this instead and call [`Self::validate`], whose error names
+/// the field and wheel as [`ControllerConfig::validate`] does.
+///
+/// ```
+/// # use omni_core::presets::{small_size_controller, small_size_robot};
+/// use omni_core::{ControllerConfig, UncheckedConfig};
+/// # let mut config = small_size_controller(&small_size_robot::<f32>()?)?;
+/// config.limits.max_wheel_speed = -4.0; // as a corrupted flash page might hold it
+/// let bytes = postcard::to_allocvec(&config).unwrap();
+/// assert!(postcard::from_bytes::<ControllerConfig<f32, 4>>(&bytes).is_err()); // no field named
+/// let stored: UncheckedConfig<f32, 4> = postcard::from_bytes(&bytes).unwrap();
+/// let err = stored.validate().unwrap_err();
+/// assert_eq!(err.to_string(), "limits.max_wheel_speed must be strictly positive");
+/// # Ok::<(), omni_core::Error>(())
+/// ```
 #[derive(Deserialize)]
 #[serde(rename = "ControllerConfig", bound(deserialize = "T: Real + Deserialize<'de>"))]
-pub(crate) struct ControllerConfigUnchecked<T: Real, const N: usize> {
+pub struct UncheckedConfig<T: Real, const N: usize> {
     mode: ControlMode,
     translation: PidConfigUnchecked<T>,
     rotation: PidConfigUnchecked<T>,
@@ -182,10 +199,21 @@ pub(crate) struct ControllerConfigUnchecked<T: Real, const N: usize> {
     motor_monitor: Option<MotorMonitorConfigUnchecked<T>>,
 }
 
-impl<T: Real, const N: usize> TryFrom<ControllerConfigUnchecked<T, N>> for ControllerConfig<T, N> {
+impl<T: Real, const N: usize> UncheckedConfig<T, N> {
+    /// The configuration, validated.
+    ///
+    /// # Errors
+    ///
+    /// The first error of [`ControllerConfig::validate`], naming the field and wheel.
+    pub fn validate(self) -> Result<ControllerConfig<T, N>, Error> {
+        ControllerConfig::try_from(self)
+    }
+}
+
+impl<T: Real, const N: usize> TryFrom<UncheckedConfig<T, N>> for ControllerConfig<T, N> {
     type Error = Error;
-    fn try_from(u: ControllerConfigUnchecked<T, N>) -> Result<Self, Error> {
-        let ControllerConfigUnchecked {
+    fn try_from(u: UncheckedConfig<T, N>) -> Result<Self, Error> {
+        let UncheckedConfig {
             mode,
             translation,
             rotation,
@@ -223,6 +251,20 @@ impl<T: Real, const N: usize> TryFrom<ControllerConfigUnchecked<T, N>> for Contr
         };
         c.validate()?;
         Ok(c)
+    }
+}
+
+/// Serialises an optional number, refusing a non-finite one: formats without NaN (JSON)
+/// would write it as `null`, which reads back as `None`, a different setting.
+pub(crate) fn serialize_finite_option<S: Serializer, T: Real + Serialize>(
+    x: &Option<T>,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    match x {
+        Some(v) if !v.is_finite() => {
+            Err(serde::ser::Error::custom("a non-finite value cannot be stored (it would read back as none)"))
+        }
+        _ => x.serialize(serializer),
     }
 }
 

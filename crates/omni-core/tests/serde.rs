@@ -233,3 +233,39 @@ fn the_json_names_the_fields_as_the_rust_types_do() {
     let faults = serde_json::to_value(Faults::INVALID_SAMPLE | Faults::COMMAND_TIMEOUT).unwrap();
     assert_eq!(faults, 5);
 }
+
+/// postcard's errors carry no message ("Serde Deserialization Error"), so a stored
+/// configuration is read as an `UncheckedConfig` and validated after: the error names the
+/// field and the wheel, as the direct constructors do.
+#[test]
+fn a_stored_configuration_names_its_bad_field_through_unchecked_config() {
+    let mut bad = config::<f32>();
+    bad.motors[3].current_limit = -8.0;
+    let bytes = postcard::to_allocvec(&bad).unwrap();
+    let direct = postcard::from_bytes::<ControllerConfig<f32, 4>>(&bytes).unwrap_err().to_string();
+    assert!(!direct.contains("current_limit"), "{direct}");
+    let stored: omni_core::UncheckedConfig<f32, 4> = postcard::from_bytes(&bytes).unwrap();
+    assert_eq!(stored.validate().unwrap_err().to_string(), "wheel 3: motor.current_limit must be strictly positive");
+    // A good one validates to exactly what was stored.
+    let good = config::<f32>();
+    let stored: omni_core::UncheckedConfig<f32, 4> =
+        postcard::from_bytes(&postcard::to_allocvec(&good).unwrap()).unwrap();
+    assert_eq!(stored.validate().unwrap(), good);
+}
+
+/// A jerk limit of NaN would be written as JSON `null`, which reads back as "no jerk limit":
+/// it is refused on write instead.
+#[test]
+fn a_non_finite_jerk_limit_is_not_serialised() {
+    for v in [f64::NAN, f64::INFINITY] {
+        let mut c = config::<f64>();
+        c.limits.max_jerk = Some(v);
+        let err = serde_json::to_string(&c).unwrap_err().to_string();
+        assert!(err.contains("non-finite"), "{err}");
+        assert!(serde_json::to_string(&c.limits).is_err());
+    }
+    let mut c = config::<f64>();
+    c.limits.max_jerk = None;
+    let back: ControllerConfig<f64, 4> = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
+    assert_eq!(back.limits.max_jerk, None);
+}

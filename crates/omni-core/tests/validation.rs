@@ -114,6 +114,25 @@ fn every_field_is_validated() {
     scalar!("plausibility.max_wheel_speed", plausibility.max_wheel_speed);
     scalar!("plausibility.max_dt", plausibility.max_dt);
     scalar!("plausibility.max_gyro_rate", plausibility.max_gyro_rate);
+    // Magnitudes and relations (the second review): values finite and positive but absurd.
+    for k in 0..4 {
+        rejects("wheel_radius 1e-30", "motor.wheel_radius", Some(k), |c| c.motors[k].wheel_radius = 1e-30);
+        rejects("resistance 1e9", "motor.resistance", Some(k), |c| c.motors[k].resistance = 1e9);
+        rejects("gear_ratio 1e-6", "motor.gear_ratio", Some(k), |c| c.motors[k].gear_ratio = 1e-6);
+    }
+    for field in ["translation.ki", "rotation.kp", "wheel.kd"] {
+        for v in [1e-50, 1e12] {
+            rejects(&format!("{field} = {v}"), field, None, |c| match field {
+                "translation.ki" => c.translation.ki = v,
+                "rotation.kp" => c.rotation.kp = v,
+                _ => c.wheel.kd = v,
+            });
+        }
+    }
+    // A plausibility bound below the wheel-speed limit would brake a robot driving at the limit.
+    rejects("plausible speed below the limit", "plausibility.max_wheel_speed", None, |c| {
+        c.plausibility.max_wheel_speed = 0.5 * c.limits.max_wheel_speed
+    });
     // The configuration that is valid is accepted, and the error type says what it is.
     assert!(Controller::new(small_size_robot::<f64>().unwrap(), config()).is_ok());
     let mut c = config();
@@ -122,6 +141,16 @@ fn every_field_is_validated() {
         Controller::new(small_size_robot::<f64>().unwrap(), c).unwrap_err(),
         Error::OutOfRange { what: "gyro_weight", min: 0.0, max: 1.0, wheel: None }
     ));
+    let mut c = config();
+    c.translation.ki = 1e-50;
+    assert_eq!(
+        Controller::new(small_size_robot::<f64>().unwrap(), c).unwrap_err().to_string(),
+        "translation.ki must be 0 or a number from 0.000000001 to 1000000000"
+    );
+    // Zero gains stay allowed: the term is off.
+    let mut c = config();
+    (c.translation.kd, c.rotation.ki) = (0.0, 0.0);
+    assert!(Controller::new(small_size_robot::<f64>().unwrap(), c).is_ok());
 }
 
 fn measurements(m: [f32; 4]) -> Measurements<f32, 4> {
