@@ -4,7 +4,9 @@
 //! known value), with a panic handler that calls a symbol nobody defines. The program links
 //! only if the optimiser removed every call to the panic handler, that is, if no input can
 //! make these functions panic. Errors are values here: each `Result` is inspected and the
-//! program goes on, as firmware would.
+//! program goes on, as firmware would. Built with omni-core's feature `serde`, it also loads
+//! a configuration from bytes it cannot see, as firmware reads its tuning from flash
+//! (postcard, straight into `ControllerConfig` and through `UncheckedConfig`).
 #![no_std]
 #![no_main]
 
@@ -16,8 +18,8 @@ use omni_core::calibration::{CalibrationConfig, ReferenceWindow, WheelCalibratio
 use omni_core::nalgebra::SVector;
 use omni_core::presets::{small_size_controller, small_size_robot};
 use omni_core::{
-    Acceleration, AllocationMode, Allocator, Command, Controller, EstimatorConfig, Frame, Layout, Measurements,
-    Odometry, Pose, PoseEstimator, PoseFix, Robot, Twist, Wheel,
+    Acceleration, AllocationMode, Allocator, Command, Controller, ControllerConfig, EstimatorConfig, Frame, Layout,
+    Measurements, Odometry, Pose, PoseEstimator, PoseFix, Robot, Twist, UncheckedConfig, Wheel,
 };
 
 /// A number the optimiser cannot know.
@@ -109,6 +111,24 @@ fn controller() {
     black_box(c.pose());
 }
 
+/// A page of flash whose contents the optimiser cannot know.
+static FLASH: [u8; 1024] = [0; 1024];
+
+/// A stored configuration loaded from bytes, both ways firmware may do it, and a controller
+/// built from it.
+fn stored_configuration() {
+    let Some(bytes) = FLASH.get(..black_box(700)) else { return };
+    let bytes: &[u8] = black_box(bytes);
+    if let Ok(config) = postcard::from_bytes::<ControllerConfig<f32, 4>>(bytes)
+        && let Ok(robot) = small_size_robot::<f32>()
+    {
+        black_box(Controller::new(robot, config).is_ok());
+    }
+    if let Ok(unchecked) = postcard::from_bytes::<UncheckedConfig<f32, 4>>(bytes) {
+        black_box(unchecked.validate().is_ok());
+    }
+}
+
 #[entry]
 fn main() -> ! {
     let d = [x(0.1); 4];
@@ -135,6 +155,7 @@ fn main() -> ! {
         per_sample(l);
     }
     controller();
+    stored_configuration();
     #[cfg(feature = "panic-path")]
     {
         let table = [1u8, 2, 3, 4];
