@@ -64,6 +64,7 @@ pub mod controller;
 pub mod dynamics;
 pub mod error;
 pub mod estimation;
+pub mod firmware;
 pub mod layout;
 pub mod limits;
 pub mod motion;
@@ -89,6 +90,7 @@ pub use controller::{
 pub use dynamics::Robot;
 pub use error::Error;
 pub use estimation::{EstimatorConfig, PoseEstimator, PoseFix};
+pub use firmware::Firmware;
 pub use layout::Layout;
 pub use limits::{MotionLimits, Priority, TwistLimiter};
 pub use motion::{Acceleration, Twist};

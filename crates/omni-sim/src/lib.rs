@@ -21,6 +21,7 @@ pub mod command;
 pub mod error;
 pub mod experiments;
 pub mod figures;
+pub mod firmware;
 pub mod log;
 pub mod mcap_export;
 pub mod model;
@@ -33,6 +34,7 @@ pub mod sensors;
 pub mod summary;
 pub mod tables;
 pub mod wiring;
+pub mod world;
 
 pub use error::SimError;
 pub use run::{RunResult, run};
