@@ -190,7 +190,18 @@ fn check(s: &Scenario) -> Result<(), SimError> {
     ] {
         non_negative(x, what)?;
     }
-    positive(s.robot.wheel_inertia + m.gear_ratio * m.gear_ratio * m.rotor_inertia, "robot.wheel_inertia")?;
+    // The wheel and rotor seen at the wheel: without inertia the drive's dynamics are
+    // infinitely fast (and a rim mass of zero is no robot).
+    let rim_inertia = s.robot.wheel_inertia + m.gear_ratio * m.gear_ratio * m.rotor_inertia;
+    if rim_inertia.is_nan() || rim_inertia < MIN_RIM_INERTIA {
+        return Err(SimError::invalid(
+            "robot.wheel_inertia",
+            format!(
+                "the wheel's inertia with the rotor's seen through the gear, {rim_inertia:e} kg m^2, must be at \
+                 least {MIN_RIM_INERTIA:e}"
+            ),
+        ));
+    }
     // A step outside [1 us, 10 ms] is a typo (the contact solve is stable at any step, but
     // the motor's electrical time constant and the controller's period need steps of this
     // order), and a run of more than 10^8 steps takes longer than anyone waits for.
@@ -231,12 +242,21 @@ fn check(s: &Scenario) -> Result<(), SimError> {
     }
     for (k, p) in s.floor.patches.iter().enumerate() {
         non_negative(p.mu, &format!("floor.patch[{k}].mu"))?;
-        for v in [p.x_min, p.x_max, p.y_min, p.y_max] {
+        for (v, name) in [(p.x_min, "x_min"), (p.x_max, "x_max"), (p.y_min, "y_min"), (p.y_max, "y_max")] {
             if v.is_nan() {
-                return Err(SimError::invalid(format!("floor.patch[{k}]"), "bounds must be numbers"));
+                return Err(SimError::invalid(format!("floor.patch[{k}].{name}"), "must be a number"));
+            }
+        }
+        for (lo, hi, name) in [(p.x_min, p.x_max, "x"), (p.y_min, p.y_max, "y")] {
+            if lo >= hi {
+                return Err(SimError::invalid(
+                    format!("floor.patch[{k}].{name}_max"),
+                    format!("must be greater than {name}_min ({lo}), got {hi}"),
+                ));
             }
         }
     }
+    check_command(&s.command)?;
     let g = &s.sensors.gyro;
     for (x, what) in [
         (g.noise_deg_s, "sensors.gyro.noise_deg_s"),
@@ -276,6 +296,40 @@ fn check(s: &Scenario) -> Result<(), SimError> {
             "the waypoint follower needs a pose sensor ([sensors.pose])",
         ));
     }
+    Ok(())
+}
+
+/// The least inertia (kg m^2) of a wheel with its rotor seen through the gear: a 1 g ring of
+/// 1 mm radius.
+pub const MIN_RIM_INERTIA: f64 = 1e-9;
+
+/// Checks the command's numbers: every segment's duration finite and positive and its twist
+/// finite, every waypoint finite, the follower's speed, turn rate and tolerance positive.
+fn check_command(c: &crate::scenario::CommandSpec) -> Result<(), SimError> {
+    for (k, seg) in c.segments.iter().enumerate() {
+        positive(seg.duration, &format!("command.segment[{k}].duration"))?;
+        for (v, name) in [(seg.vx, "vx"), (seg.vy, "vy"), (seg.omega, "omega")] {
+            if !v.is_finite() {
+                return Err(SimError::invalid(
+                    format!("command.segment[{k}].{name}"),
+                    format!("must be finite, got {v}"),
+                ));
+            }
+        }
+    }
+    for (k, w) in c.waypoints.iter().enumerate() {
+        for (v, name) in [(w.x, "x"), (w.y, "y"), (w.heading_deg, "heading_deg")] {
+            if !v.is_finite() {
+                return Err(SimError::invalid(
+                    format!("command.waypoint[{k}].{name}"),
+                    format!("must be finite, got {v}"),
+                ));
+            }
+        }
+    }
+    positive(c.speed, "command.speed")?;
+    positive(c.turn_rate, "command.turn_rate")?;
+    positive(c.tolerance, "command.tolerance")?;
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! Scenario files (TOML): robot, motors, floor, controller, command, faults, timing.
 //!
-//! Every table rejects unknown keys, and a parse error names its line. Every field has
+//! Every table rejects unknown keys; a parse error names its line and column, and so does a
+//! value out of range (loading validates the scenario as a run would before it starts). Every field has
 //! the built-in default robot's value (the paper's kind of small-size-league robot, taken
 //! from `omni_core::presets`, the one source of those numbers), so a scenario only states
 //! what it changes. Wheels are numbered from 0 in the order the layout lists them, as in
@@ -567,11 +568,14 @@ impl Default for SimSpec {
 pub const DEFAULT_STEP: f64 = 1e-3;
 
 impl Scenario {
-    /// Parses TOML; errors name the line and column.
+    /// Parses TOML and validates the scenario ([`Self::validate`]); errors name the line and
+    /// column.
     ///
     /// # Errors
     ///
-    /// [`SimError::Parse`] with the line and column of the first TOML or scenario error.
+    /// [`SimError::Parse`] with the line and column of the first TOML or scenario error (a
+    /// value out of range that the text does not give, a default the other values make
+    /// inconsistent, keeps its own error without a line).
     ///
     /// # Examples
     ///
@@ -584,7 +588,7 @@ impl Scenario {
     /// # Ok::<(), omni_sim::SimError>(())
     /// ```
     pub fn from_toml(text: &str) -> Result<Self, SimError> {
-        toml::from_str(text).map_err(|e| SimError::Parse { path: None, message: e.to_string() })
+        Self::parse(text, None)
     }
 
     /// Reads and parses a TOML file.
@@ -595,7 +599,40 @@ impl Scenario {
     /// and column) when it is not a valid scenario.
     pub fn load(path: &std::path::Path) -> Result<Self, SimError> {
         let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.into(), source })?;
-        toml::from_str(&text).map_err(|e| SimError::Parse { path: Some(path.into()), message: e.to_string() })
+        Self::parse(&text, Some(path))
+    }
+
+    /// Parses `text` and validates the scenario; a value out of range is reported with the
+    /// line and column where the text gives it, as a syntax error is.
+    fn parse(text: &str, path: Option<&std::path::Path>) -> Result<Self, SimError> {
+        let parse_error = |message: String| SimError::Parse { path: path.map(Into::into), message };
+        let s: Self = toml::from_str(text).map_err(|e| parse_error(e.to_string()))?;
+        s.validate().map_err(|e| {
+            let field = match &e {
+                SimError::Invalid { field, .. } | SimError::Core { field, .. } => field.as_str(),
+                _ => return e,
+            };
+            match locate(text, field) {
+                Some((line, column)) => parse_error(format!("line {line}, column {column}: {e}")),
+                None => e,
+            }
+        })?;
+        Ok(s)
+    }
+
+    /// Checks every value as a run would before it starts, without running: the scenario's
+    /// own numbers, and the layout, robot, controller and wiring built from them.
+    ///
+    /// # Errors
+    ///
+    /// [`SimError::Invalid`] naming the first field out of range, [`SimError::Core`] when
+    /// omni-core rejects what the scenario builds.
+    pub fn validate(&self) -> Result<(), SimError> {
+        crate::with_wheel_count!(crate::model::wheel_count(&self.robot.layout), N => {
+            let model = crate::model::build::<N>(self)?;
+            omni_core::Controller::new(model.robot.clone(), model.config).map_err(SimError::core("controller"))?;
+            crate::world::World::new(self, &model).map(|_| ())
+        })
     }
 
     /// The built-in demo: the default robot drives a 1 m square while turning a quarter turn
@@ -624,4 +661,35 @@ impl Scenario {
             ..Self::default()
         }
     }
+}
+
+/// The line and column (1-based) of the value of the dotted `field` (`"command.segment[2].vx"`,
+/// `"robot.mass"`) in the TOML `text`, or of the deepest table of it that the text has; `None`
+/// when the text does not mention its first part.
+fn locate(text: &str, field: &str) -> Option<(usize, usize)> {
+    use toml::de::{DeTable, DeValue};
+    let document = DeTable::parse(text).ok()?;
+    let mut table = document.get_ref();
+    let mut span = None;
+    for part in field.split('.') {
+        let (key, index) = match part.split_once('[') {
+            Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        let Some(found) = table.iter().find(|(k, _)| k.get_ref() == key).map(|(_, v)| v) else { break };
+        let found = match (index, found.get_ref()) {
+            (Some(i), DeValue::Array(items)) => items.get(i).unwrap_or(found),
+            _ => found,
+        };
+        span = Some(found.span());
+        match found.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => break,
+        }
+    }
+    let start = span?.start;
+    let before = text.get(..start)?;
+    let line = before.matches('\n').count() + 1;
+    let column = before.rfind('\n').map_or(start, |nl| start - nl - 1) + 1;
+    Some((line, column))
 }

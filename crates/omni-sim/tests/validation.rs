@@ -439,3 +439,58 @@ fn tracking_is_measured_against_the_limited_reference() {
     let command = summary.command_error_rms.unwrap();
     assert!((command - to_command).abs() < 1e-12 && command > 0.1, "{command} vs {to_command}");
 }
+
+/// Values a review found accepted silently are refused, and a scenario file's error says
+/// where, as a syntax error does: the line and column of the value, and the dotted field.
+#[test]
+fn bad_values_are_refused_with_their_line_and_column() {
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "[command]\nsegment = [{ duration = nan, vx = 1.0 }]\n",
+            "line 2, column 25: command.segment[0].duration",
+            "NaN",
+        ),
+        (
+            "[command]\nsegment = [\n  { duration = 1.0 },\n  { duration = -1.0 },\n]\n",
+            "line 4, column 16: command.segment[1].duration",
+            "-1",
+        ),
+        ("[command]\nsegment = [{ duration = 1.0, vx = nan }]\n", "line 2, column 35: command.segment[0].vx", "NaN"),
+        ("[command]\nwaypoint = [{ x = nan, y = 0.0 }]\n", "line 2, column 19: command.waypoint[0].x", "NaN"),
+        ("[command]\nwaypoint = [{ x = 1.0, y = 0.0 }]\nspeed = -1.0\n", "line 3, column 9: command.speed", "-1"),
+        (
+            "[floor]\n[[floor.patch]]\nx_min = 0.7\nx_max = 0.4\ny_min = -0.2\ny_max = 0.2\nmu = 0.1\n",
+            "line 4, column 9: floor.patch[0].x_max",
+            "x_min",
+        ),
+        (
+            "[robot]\nwheel_inertia = 0.0\n[motor]\nrotor_inertia = 0.0\n",
+            "line 2, column 17: robot.wheel_inertia",
+            "1e-9",
+        ),
+        // Errors that named a dotted field but no line now have the line too.
+        ("[sim]\nduration = 1.0\nstep = 0.5\n", "line 3, column 8: sim.step", "0.01"),
+        (
+            "[[fault]]\nkind = \"lifted_wheel\"\nwheel = 0\nstart = 1.0\n\n[[fault]]\nkind = \"motor_failure\"\nwheel = 9\nstart = 2.0\n",
+            "line 8, column 9: fault[1].wheel",
+            "wheel",
+        ),
+    ];
+    for (text, place, detail) in cases {
+        let err = Scenario::from_toml(text).unwrap_err().to_string();
+        assert!(err.contains(place) && err.contains(detail), "{text:?}: {err:?} does not say {place:?} and {detail:?}");
+    }
+    // The same scenario built in code (no text) is refused too, naming the field.
+    let mut s = Scenario::default();
+    s.command.speed = -1.0;
+    s.command.waypoints = vec![omni_sim::scenario::WaypointSpec { x: 1.0, y: 0.0, heading_deg: 0.0 }];
+    assert!(run(&s, &mut |_| {}).unwrap_err().to_string().contains("command.speed"));
+    // Every shipped scenario still loads.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            Scenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        }
+    }
+}
