@@ -64,6 +64,7 @@ pub mod controller;
 pub mod dynamics;
 pub mod error;
 pub mod estimation;
+pub mod firmware;
 pub mod layout;
 pub mod limits;
 pub mod motion;
@@ -89,6 +90,7 @@ pub use controller::{
 pub use dynamics::Robot;
 pub use error::Error;
 pub use estimation::{EstimatorConfig, PoseEstimator, PoseFix};
+pub use firmware::Firmware;
 pub use layout::Layout;
 pub use limits::{MotionLimits, Priority, TwistLimiter};
 pub use motion::{Acceleration, Twist};
@@ -98,6 +100,8 @@ pub use nalgebra;
 pub use odometry::{Odometry, Pose};
 pub use pid::{Pid, PidConfig};
 pub use real::Real;
+#[cfg(feature = "serde")]
+pub use serde_impls::UncheckedConfig;
 pub use slip::{SlipConfig, SlipMonitor};
 pub use wheel::Wheel;
 

@@ -409,3 +409,88 @@ fn a_late_camera_is_still_fused() {
     let (est, odo) = (rms(col("est_x"), col("est_y")), rms(col("odo_x"), col("odo_y")));
     assert!(est < 0.1 * odo, "estimate {est} m RMS against wheel odometry {odo} m");
 }
+
+/// `tracking_rms` of a twist-profile run is what its label says: the speed error to the
+/// controller's limited reference (`ref_vx`, `ref_vy`), not to the raw command, which the
+/// acceleration limit only reaches after a ramp. A clean 1 m/s cruise tracks its reference
+/// within a few mm/s (0.168 m/s when it was computed against the command); the error to the
+/// command is reported beside it. Both recomputed here from the log's columns.
+#[test]
+fn tracking_is_measured_against_the_limited_reference() {
+    let mut s = Scenario::default();
+    s.sim.duration = 2.0;
+    s.command.segments = vec![omni_sim::scenario::SegmentSpec {
+        duration: 2.0,
+        vx: 1.0,
+        vy: 0.0,
+        omega: 0.0,
+        frame: omni_core::Frame::Body,
+    }];
+    let r = run(&s, &mut |_| {}).unwrap();
+    let col = |n: &str| r.log.column(n).unwrap();
+    let error = |x: &str, y: &str| {
+        let (vx, vy, rx, ry) = (col("vx"), col("vy"), col(x), col(y));
+        ((0..vx.len()).map(|k| (vx[k] - rx[k]).powi(2) + (vy[k] - ry[k]).powi(2)).sum::<f64>() / vx.len() as f64).sqrt()
+    };
+    let (to_reference, to_command) = (error("ref_vx", "ref_vy"), error("cmd_vx", "cmd_vy"));
+    let summary = &r.summary;
+    assert!((summary.tracking_rms - to_reference).abs() < 1e-12, "{} vs {to_reference}", summary.tracking_rms);
+    assert!(summary.tracking_rms < 0.01, "{}", summary.tracking_rms);
+    let command = summary.command_error_rms.unwrap();
+    assert!((command - to_command).abs() < 1e-12 && command > 0.1, "{command} vs {to_command}");
+}
+
+/// Values a review found accepted silently are refused, and a scenario file's error says
+/// where, as a syntax error does: the line and column of the value, and the dotted field.
+#[test]
+fn bad_values_are_refused_with_their_line_and_column() {
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "[command]\nsegment = [{ duration = nan, vx = 1.0 }]\n",
+            "line 2, column 25: command.segment[0].duration",
+            "NaN",
+        ),
+        (
+            "[command]\nsegment = [\n  { duration = 1.0 },\n  { duration = -1.0 },\n]\n",
+            "line 4, column 16: command.segment[1].duration",
+            "-1",
+        ),
+        ("[command]\nsegment = [{ duration = 1.0, vx = nan }]\n", "line 2, column 35: command.segment[0].vx", "NaN"),
+        ("[command]\nwaypoint = [{ x = nan, y = 0.0 }]\n", "line 2, column 19: command.waypoint[0].x", "NaN"),
+        ("[command]\nwaypoint = [{ x = 1.0, y = 0.0 }]\nspeed = -1.0\n", "line 3, column 9: command.speed", "-1"),
+        (
+            "[floor]\n[[floor.patch]]\nx_min = 0.7\nx_max = 0.4\ny_min = -0.2\ny_max = 0.2\nmu = 0.1\n",
+            "line 4, column 9: floor.patch[0].x_max",
+            "x_min",
+        ),
+        (
+            "[robot]\nwheel_inertia = 0.0\n[motor]\nrotor_inertia = 0.0\n",
+            "line 2, column 17: robot.wheel_inertia",
+            "1e-9",
+        ),
+        // Errors that named a dotted field but no line now have the line too.
+        ("[sim]\nduration = 1.0\nstep = 0.5\n", "line 3, column 8: sim.step", "0.01"),
+        (
+            "[[fault]]\nkind = \"lifted_wheel\"\nwheel = 0\nstart = 1.0\n\n[[fault]]\nkind = \"motor_failure\"\nwheel = 9\nstart = 2.0\n",
+            "line 8, column 9: fault[1].wheel",
+            "wheel",
+        ),
+    ];
+    for (text, place, detail) in cases {
+        let err = Scenario::from_toml(text).unwrap_err().to_string();
+        assert!(err.contains(place) && err.contains(detail), "{text:?}: {err:?} does not say {place:?} and {detail:?}");
+    }
+    // The same scenario built in code (no text) is refused too, naming the field.
+    let mut s = Scenario::default();
+    s.command.speed = -1.0;
+    s.command.waypoints = vec![omni_sim::scenario::WaypointSpec { x: 1.0, y: 0.0, heading_deg: 0.0 }];
+    assert!(run(&s, &mut |_| {}).unwrap_err().to_string().contains("command.speed"));
+    // Every shipped scenario still loads.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            Scenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        }
+    }
+}
