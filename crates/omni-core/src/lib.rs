@@ -56,12 +56,12 @@
 
 #[cfg(feature = "std")]
 extern crate std;
-
 pub mod allocation;
 pub mod calibration;
 mod capability;
 pub mod controller;
 pub mod dynamics;
+pub mod envelope;
 pub mod error;
 pub mod estimation;
 pub mod firmware;
@@ -73,7 +73,9 @@ pub mod motor_monitor;
 pub mod odometry;
 pub mod pid;
 pub mod pinv;
+pub mod planner;
 pub mod presets;
+pub mod profile;
 pub mod real;
 #[cfg(feature = "serde")]
 mod serde_impls;

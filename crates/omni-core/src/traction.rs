@@ -252,4 +252,19 @@ impl<T: Real, const N: usize> LoadTransferModel<T, N> {
             without_lifted(layout, &[true; N], &l, &rhs).component_mul(&self.share)
         }
     }
+
+    /// Each wheel's least traction limit (N) over every acceleration of magnitude up to
+    /// `max_acceleration` m/s^2, in any direction: `l_i(0) - max_acceleration |K_i|` with
+    /// `K_i` the wheel's row of the change per m/s^2, at least zero. A force box that holds
+    /// for a whole plan (omni-core's planner keeps to it): the wheel that unloads while the
+    /// robot brakes or accelerates keeps grip.
+    #[must_use]
+    pub fn least_limits(&self, max_acceleration: T) -> SVector<T, N> {
+        let a = real::max(max_acceleration, T::zero());
+        let mut out = self.at_rest;
+        for (l, k) in out.iter_mut().zip(self.per_acceleration.row_iter()) {
+            *l = real::max(*l - a * real::sqrt(k.norm_squared()), T::zero());
+        }
+        out
+    }
 }

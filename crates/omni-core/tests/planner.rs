@@ -1,0 +1,203 @@
+//! The motion planner against independent oracles: a simplex solver (microlp) for the
+//! largest acceleration the wheels' force limits allow, closed-form bang-bang times for moves
+//! without a turn, and, for every plan, an LP feasibility check of the wheel forces each
+//! instant needs and the wheel speeds through the layout's `D` (not the envelope's facets).
+#![allow(clippy::needless_range_loop, clippy::float_cmp)]
+
+use microlp::{ComparisonOp, OptimizationDirection, Problem};
+use nalgebra::{SVector, Vector4};
+use omni_core::envelope::MotionEnvelope;
+use omni_core::planner::{Planner, State, Template};
+use omni_core::presets::{ec45_flat, small_size_robot};
+use omni_core::{Acceleration, Pose, Robot, Twist};
+
+/// The default robot's traction limit per wheel at rest, N (`mu m g / 4`, as the preset
+/// controller uses).
+const TRACTION: f64 = 4.905;
+const MAX_WHEEL_SPEED: f64 = 4.0;
+
+fn planner(margin: f64, speed_margin: f64) -> (Robot<f64, 4>, Planner<f64, 4>) {
+    let robot = small_size_robot::<f64>().unwrap();
+    let limits = Vector4::from_element(TRACTION);
+    let envelope =
+        MotionEnvelope::new(&robot, &[ec45_flat(); 4], &limits, MAX_WHEEL_SPEED, margin, speed_margin).unwrap();
+    (robot, Planner::new(envelope))
+}
+
+/// The largest force the LP needs (`min t` with `|f_k| <= t`, `C f = a`): the wheels' peak
+/// force for the acceleration `a` in the terms of `C`.
+fn least_peak(robot: &Robot<f64, 4>, a: &Acceleration<f64>) -> f64 {
+    let c = robot.force_coupling();
+    let mut p = Problem::new(OptimizationDirection::Minimize);
+    let t = p.add_var(1.0, (0.0, f64::INFINITY));
+    let f: Vec<_> = (0..4).map(|_| p.add_var(0.0, (f64::NEG_INFINITY, f64::INFINITY))).collect();
+    for k in 0..4 {
+        p.add_constraint([(f[k], 1.0), (t, -1.0)], ComparisonOp::Le, 0.0);
+        p.add_constraint([(f[k], -1.0), (t, -1.0)], ComparisonOp::Le, 0.0);
+    }
+    let v = a.to_vector();
+    for r in 0..3 {
+        let row: Vec<_> = (0..4).map(|k| (f[k], c[(r, k)])).collect();
+        p.add_constraint(&row, ComparisonOp::Eq, v[r]);
+    }
+    p.solve().unwrap().objective()
+}
+
+/// The time of the bang-bang (trapezoid) from rest to rest over `d` with acceleration `a`
+/// and top speed `v`.
+fn trapezoid(d: f64, a: f64, v: f64) -> f64 {
+    if d * a <= v * v { 2.0 * (d / a).sqrt() } else { d / v + v / a }
+}
+
+/// The wheel speeds of a body twist, from the layout's velocity coupling.
+fn wheel_speeds(robot: &Robot<f64, 4>, t: &Twist<f64>) -> SVector<f64, 4> {
+    robot.layout().velocity_coupling() * t.to_vector()
+}
+
+/// Every straight move (no turn) from rest to rest takes exactly the bang-bang time with the
+/// LP's largest acceleration along the line and the top speed the wheel-speed limit allows:
+/// the planner's facets and its time search agree with the simplex solver to 1e-6.
+#[test]
+fn straight_moves_take_the_lp_oracles_bang_bang_time() {
+    let (robot, planner) = planner(0.0, 0.0);
+    let mut worst: f64 = 0.0;
+    for heading_deg in [0.0f64, 20.0, 135.0] {
+        for deg in (0..360).step_by(15) {
+            for d in [0.05, 0.2, 1.0, 3.0, 6.0] {
+                let (s, c) = (deg as f64).to_radians().sin_cos();
+                let psi = heading_deg.to_radians();
+                let start = State::at_rest(Pose { x: 0.3, y: -0.2, heading: psi });
+                let goal = State::at_rest(Pose { x: 0.3 + d * c, y: -0.2 + d * s, heading: psi });
+                let (trajectory, template) = planner.plan_with(&start, &goal).unwrap();
+                assert_eq!(template, Template::Straight);
+                // The line in the body frame.
+                let (sp, cp) = psi.sin_cos();
+                let e = Acceleration::new(cp * c + sp * s, -sp * c + cp * s, 0.0);
+                let cap = TRACTION / least_peak(&robot, &robot.acceleration_for(&e, &Twist::zero()));
+                let peak = wheel_speeds(&robot, &Twist::new(e.ax, e.ay, 0.0)).abs().max();
+                let oracle = trapezoid(d, cap, MAX_WHEEL_SPEED / peak);
+                let error = (trajectory.duration() / oracle - 1.0).abs();
+                worst = worst.max(error);
+                assert!(
+                    error < 1e-6,
+                    "{deg} deg, {d} m at heading {heading_deg}: {} s, oracle {oracle} s",
+                    trajectory.duration()
+                );
+            }
+        }
+    }
+    println!("worst relative difference from the LP oracle: {worst:.1e}");
+}
+
+/// The default robot's times (the numbers docs/MOTION.md reports), with the 0.1 margin and
+/// without: 1 m forward, sideways and diagonally, and 1 m forward turning a quarter turn; and
+/// what one acceleration for every direction would cost: the weakest direction (the LP over
+/// 72 directions, 5 degrees apart) gives 2.925 m/s^2 (the diagonal 2.974), against 5.161 forward.
+#[test]
+fn the_default_robots_times() {
+    let (robot, _) = planner(0.0, 0.0);
+    let capacity = |deg: f64| {
+        let (s, c) = deg.to_radians().sin_cos();
+        TRACTION / least_peak(&robot, &robot.acceleration_for(&Acceleration::new(c, s, 0.0), &Twist::zero()))
+    };
+    let weakest = (0..72).map(|k| capacity(k as f64 * 5.0)).fold(f64::INFINITY, f64::min);
+    assert!((weakest - 2.925).abs() < 1e-3 && (capacity(45.0) - 2.974).abs() < 1e-3, "weakest {weakest}");
+    assert!((capacity(0.0) - 5.161).abs() < 1e-3);
+    assert!((2.0 * (1.0 / weakest).sqrt() - 1.169).abs() < 1e-3);
+    let cases = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 1.0, 0.0), (1.0, 0.0, 90.0)];
+    let expected = [[0.8803, 1.0616, 1.3791, 1.3660], [0.9279, 1.1190, 1.4537, 1.4399]];
+    for (margin, want) in [0.0, 0.1].iter().zip(expected) {
+        let (_, planner) = planner(*margin, *margin * 0.5);
+        for ((x, y, h), want) in cases.iter().zip(want) {
+            let start = State::at_rest(Pose::default());
+            let goal = State::at_rest(Pose { x: *x, y: *y, heading: f64::to_radians(*h) });
+            let t = planner.plan(&start, &goal).unwrap().duration();
+            println!("margin {margin}: ({x}, {y}, {h} deg) {t:.4} s");
+            assert!((t - want).abs() < 5e-4, "margin {margin}: ({x}, {y}, {h}): {t} s, expected {want} s");
+        }
+    }
+}
+
+/// 150 random moves, with turns and moving starts: the trajectory starts at the start, ends at
+/// the goal at rest, is continuous, and at every instant the wheel forces it needs (the LP's
+/// least peak for the body-frame acceleration with the wheels' inertia) stay within the
+/// force limits less the margin, and the wheel speeds within the speed limit less its margin.
+#[test]
+fn every_plan_lands_on_its_goal_inside_the_model() {
+    use rand::{RngExt, SeedableRng};
+    let (margin, speed_margin) = (0.1, 0.05);
+    let (robot, planner) = planner(margin, speed_margin);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
+    let (mut worst_force, mut worst_speed, mut worst_landing): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let mut templates = std::collections::BTreeMap::new();
+    for case in 0..150 {
+        let mut r = |a: f64, b: f64| rng.random_range(a..b);
+        let start = State {
+            pose: Pose { x: r(-1.0, 1.0), y: r(-1.0, 1.0), heading: r(-3.0, 3.0) },
+            vx: if case % 3 == 0 { r(-1.0, 1.0) } else { 0.0 },
+            vy: if case % 3 == 0 { r(-1.0, 1.0) } else { 0.0 },
+            omega: if case % 3 == 0 { r(-2.0, 2.0) } else { 0.0 },
+        };
+        let goal = State::at_rest(Pose {
+            x: r(-3.0, 3.0),
+            y: r(-3.0, 3.0),
+            heading: if case % 2 == 0 { r(-3.1, 3.1) } else { start.pose.heading },
+        });
+        let (trajectory, template) = planner.plan_with(&start, &goal).unwrap();
+        *templates.entry(format!("{template:?}")).or_insert(0) += 1;
+        let t_end = trajectory.duration();
+        let first = trajectory.sample(0.0).state;
+        let last = trajectory.sample(t_end).state;
+        let landing = [
+            first.pose.x - start.pose.x,
+            first.pose.y - start.pose.y,
+            first.pose.heading - start.pose.heading,
+            first.vx - start.vx,
+            first.vy - start.vy,
+            first.omega - start.omega,
+            last.pose.x - goal.pose.x,
+            last.pose.y - goal.pose.y,
+            omni_core::odometry::wrap_angle(last.pose.heading - goal.pose.heading),
+            last.vx,
+            last.vy,
+            last.omega,
+        ]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+        worst_landing = worst_landing.max(landing);
+        assert!(landing < 1e-6, "case {case}: lands {landing} away ({start:?} -> {goal:?})");
+        let steps = 250;
+        let mut previous = first;
+        for k in 1..=steps {
+            let t = t_end * k as f64 / steps as f64;
+            let reference = trajectory.sample(t);
+            let s = reference.state;
+            // Continuity: the position moves by the mean velocity times the step, up to the
+            // change of acceleration within it (|a| < 20 m/s^2 here), and the velocity by at
+            // most 20 m/s^2 times the step.
+            let dt = t_end / steps as f64;
+            let jump = ((s.pose.x - previous.pose.x) - 0.5 * (s.vx + previous.vx) * dt).abs()
+                + ((s.pose.y - previous.pose.y) - 0.5 * (s.vy + previous.vy) * dt).abs();
+            let kick = (s.vx - previous.vx).abs() + (s.vy - previous.vy).abs() + (s.omega - previous.omega).abs() * 0.1;
+            assert!(jump < 20.0 * dt * dt && kick < 20.0 * dt, "case {case}: jump {jump} m, {kick} m/s at {t}");
+            previous = s;
+            let (twist, rate) = reference.body();
+            let needed = robot.acceleration_for(&rate, &twist);
+            let force = least_peak(&robot, &needed) / (TRACTION * (1.0 - margin));
+            let speed = wheel_speeds(&robot, &twist).abs().max() / (MAX_WHEEL_SPEED * (1.0 - speed_margin));
+            worst_force = worst_force.max(force);
+            worst_speed = worst_speed.max(speed);
+            assert!(
+                force <= 1.0 + 1e-6,
+                "case {case} ({template:?}) at {t:.3}/{t_end:.3} s: force {force} of the limit"
+            );
+            assert!(
+                speed <= 1.0 + 1e-6,
+                "case {case} ({template:?}) at {t:.3}/{t_end:.3} s: wheel speed {speed} of the limit"
+            );
+        }
+    }
+    println!(
+        "templates {templates:?}; worst force {worst_force:.4}, wheel speed {worst_speed:.4} of the limits; landing {worst_landing:.1e}"
+    );
+}
