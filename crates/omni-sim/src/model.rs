@@ -330,6 +330,10 @@ fn check_command(c: &crate::scenario::CommandSpec) -> Result<(), SimError> {
     positive(c.speed, "command.speed")?;
     positive(c.turn_rate, "command.turn_rate")?;
     positive(c.tolerance, "command.tolerance")?;
+    positive(c.pose_gain, "command.pose_gain")?;
+    if !(c.lead.is_finite() && (0.0..=1.0).contains(&c.lead)) {
+        return Err(SimError::invalid("command.lead", "must be between 0 and 1 s"));
+    }
     Ok(())
 }
 

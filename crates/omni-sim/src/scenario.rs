@@ -404,6 +404,16 @@ pub struct CommandSpec {
     pub turn_rate: f64,
     /// Distance at which a waypoint counts as reached, m.
     pub tolerance: f64,
+    /// How the waypoints are followed: `proportional` (drive at `speed` towards the
+    /// waypoint, slowing within 0.25 m) or `planned` (omni-core's planner: a near
+    /// time-optimal trajectory inside the robot's motion envelope to each waypoint, stopping
+    /// there, tracked with its twist as feedforward and pose feedback).
+    pub follower: FollowerKind,
+    /// The planned follower's feedforward lead, s: it sends the reference twist this far
+    /// ahead, to make up for the velocity loop's lag (about its time constant).
+    pub lead: f64,
+    /// The planned follower's pose-feedback gain, 1/s (position and heading).
+    pub pose_gain: f64,
     /// Run the firmware's wiring self-test (omni-core's `WiringTest`) first: the summary
     /// reports its verdict.
     pub self_test: bool,
@@ -417,9 +427,23 @@ impl Default for CommandSpec {
             speed: 1.0,
             turn_rate: 3.0,
             tolerance: 0.05,
+            follower: FollowerKind::Proportional,
+            lead: 0.04,
+            pose_gain: 6.0,
             self_test: false,
         }
     }
+}
+
+/// How waypoints are followed (see [`CommandSpec::follower`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FollowerKind {
+    /// Towards the waypoint at the cruise speed, slowing within 0.25 m.
+    #[default]
+    Proportional,
+    /// Along omni-core's planned trajectory to each waypoint.
+    Planned,
 }
 
 /// A fault scheduled in time.

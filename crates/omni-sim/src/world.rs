@@ -16,8 +16,12 @@ use crate::command::CommandSource;
 use crate::error::SimError;
 use crate::model::Model;
 use crate::plant::{Input, Plant, WheelFaults};
+use crate::scenario::FollowerKind;
 use crate::scenario::{FaultKind, FaultSpec, Scenario};
 use crate::sensors::{Gyro, PoseFrame, PoseSensor};
+use omni_core::envelope::{DEFAULT_MARGIN, DEFAULT_SPEED_MARGIN, MotionEnvelope};
+use omni_core::planner::Planner;
+use omni_core::traction::LoadTransferModel;
 
 /// What the firmware receives in one tick: the sensors' sample, the radio's messages, and
 /// what a motor driver's fault line reports.
@@ -104,6 +108,45 @@ impl<const N: usize> Harness<N> {
     }
 }
 
+/// The off-board planner of scenario `s`'s robot. It knows the robot: the grip each wheel
+/// keeps while the load shifts. The force box holds for every acceleration up to `A`, and
+/// the plans accelerate at most `g(A)`, the envelope's largest acceleration with that box;
+/// `g` falls as `A` grows, so the box is taken at the crossing `g(A) = A` (bisection), no
+/// larger than the controller's own limit.
+fn planner<const N: usize>(s: &Scenario, model: &Model<N>) -> Result<Planner<f64, N>, SimError> {
+    let c = &model.config;
+    let core = |field: &'static str| move |source| SimError::Core { field: field.into(), source };
+    let shifting = LoadTransferModel::new(model.robot.layout(), s.robot.mass, s.robot.com_height, s.controller.mu)
+        .map_err(core("robot"))?;
+    let build = |a: f64| -> Result<Planner<f64, N>, SimError> {
+        let grip = shifting.least_limits(a).inf(&c.traction_limits).map(|l| l.max(1e-6));
+        let envelope = MotionEnvelope::new(
+            &model.robot,
+            &c.motors,
+            &grip,
+            c.limits.max_wheel_speed,
+            DEFAULT_MARGIN,
+            DEFAULT_SPEED_MARGIN,
+        )
+        .map_err(core("controller"))?;
+        Ok(Planner::new(envelope).with_acceleration_limits(a, c.limits.max_angular_acceleration))
+    };
+    let strongest = |p: &Planner<f64, N>| {
+        (0..72)
+            .map(|k| (k as f64 * 5f64.to_radians()).sin_cos())
+            .map(|(y, x)| p.capacity(&Vector2::new(x, y)))
+            .fold(0.0, f64::max)
+    };
+    let (mut lo, mut hi) = (0.0, c.limits.max_acceleration);
+    if strongest(&build(hi)?) < hi {
+        for _ in 0..30 {
+            let mid = 0.5 * (lo + hi);
+            if strongest(&build(mid)?) < mid { hi = mid } else { lo = mid }
+        }
+    }
+    build(hi)
+}
+
 fn active(f: &FaultSpec, kind: FaultKind, t: f64) -> bool {
     f.kind == kind && t >= f.start && f.end.is_none_or(|e| t < e)
 }
@@ -113,7 +156,7 @@ pub struct World<'a, const N: usize> {
     /// The plant.
     pub plant: Plant<N>,
     /// The command source (the off-board software).
-    pub source: CommandSource<'a>,
+    pub source: CommandSource<'a, N>,
     /// The faults acting now.
     pub faults: WheelFaults<N>,
     /// The last command sent.
@@ -147,10 +190,14 @@ impl<'a, const N: usize> World<'a, N> {
         let plant = Plant::new(model.plant.clone());
         let dt = 1.0 / s.controller.rate_hz;
         let delay = s.controller.sensor_delay;
+        let planner = match s.command.follower {
+            FollowerKind::Planned => Some(planner(s, model)?),
+            FollowerKind::Proportional => None,
+        };
         Ok(Self {
             last_ticks: plant.encoder_ticks(),
             plant,
-            source: CommandSource::new(&s.command),
+            source: CommandSource::new(&s.command, planner),
             faults: WheelFaults::default(),
             command: Command::body(Twist::zero()),
             ideal: (Vector2::zeros(), 0.0),

@@ -1,0 +1,57 @@
+//! Going to a pose through the real plant (issue 21): the planned follower against the
+//! proportional one on the default robot (the demo without its faults and patch), one
+//! waypoint with a 1 cm tolerance. Measured: the time until the true pose is within 1 cm and
+//! 1 degree of the goal and stays there (to the end of a 4 s run), and the ground-truth slip
+//! events.
+
+use omni_sim::scenario::{FollowerKind, WaypointSpec};
+use omni_sim::{Scenario, run};
+
+/// The settling time (s) and the slip events of a run to `(x, y, heading_deg)`.
+fn go(follower: FollowerKind, x: f64, y: f64, heading_deg: f64) -> (f64, usize) {
+    let mut s = Scenario::demo();
+    s.faults.clear();
+    s.floor.patches.clear();
+    s.sim.duration = 4.0;
+    s.command.follower = follower;
+    s.command.tolerance = 0.01;
+    s.command.waypoints = vec![WaypointSpec { x, y, heading_deg }];
+    let r = run(&s, &mut |_| {}).unwrap();
+    let col = |n: &str| r.log.column(n).unwrap();
+    let (t, px, py, h) = (col("t"), col("x"), col("y"), col("heading"));
+    let mut settled = 0.0;
+    for k in 0..t.len() {
+        let off = (px[k] - x).hypot(py[k] - y);
+        let turn = omni_core::odometry::wrap_angle(h[k] - heading_deg.to_radians()).abs().to_degrees();
+        if off > 0.01 || turn > 1.0 {
+            settled = t[k];
+        }
+    }
+    assert!(settled < 3.5, "{follower:?} to ({x}, {y}, {heading_deg}) never settled");
+    (settled, r.summary.slip_events)
+}
+
+/// The planned follower settles sooner than the proportional one on the three goals of the
+/// issue's table (measured: 1.222 / 1.394 / 1.800 s against 1.547 / 1.548 / 2.001 s), and
+/// goes 1 m forward in 1.25 s without a slip (the plan itself takes 1.00 s at the
+/// controller's 4 m/s^2). Not yet with a turn: 1 m forward turning a quarter turn settles in
+/// 1.740 s against the proportional follower's 1.558 s (the planner's turning shares are
+/// conservative; docs/MOTION.md).
+#[test]
+fn the_planned_follower_gets_there_sooner() {
+    let goals = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 1.0, 0.0), (1.0, 0.0, 90.0)];
+    for (x, y, h) in goals {
+        let (planned, planned_slips) = go(FollowerKind::Planned, x, y, h);
+        let (proportional, proportional_slips) = go(FollowerKind::Proportional, x, y, h);
+        println!(
+            "({x}, {y}, {h} deg): planned {planned:.3} s, {planned_slips} slip events; proportional {proportional:.3} s, {proportional_slips}"
+        );
+        if h == 0.0 {
+            assert!(planned < proportional, "({x}, {y}, {h}): planned {planned} s, proportional {proportional} s");
+        } else {
+            assert!(planned < 1.8, "({x}, {y}, {h}): planned {planned} s");
+        }
+    }
+    let (forward, slips) = go(FollowerKind::Planned, 1.0, 0.0, 0.0);
+    assert!(forward < 1.25 && slips == 0, "1 m forward: {forward} s, {slips} slip events");
+}
