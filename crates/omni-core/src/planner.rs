@@ -47,7 +47,7 @@ use nalgebra::{SVector, Vector2};
 use crate::envelope::MotionEnvelope;
 use crate::motion::{Acceleration, Twist};
 use crate::odometry::{Pose, wrap_angle};
-use crate::profile::Profile;
+use crate::profile::{Profile, two_piece};
 use crate::real::{self, Real};
 
 /// The most secant steps the time search takes per template.
@@ -247,7 +247,7 @@ pub struct Planner<T: Real, const N: usize> {
     rotation_capacity: T,
     /// The largest turn rate without translation, rad/s.
     rotation_speed: T,
-    /// The wheels' inertia's share per unit of `omega |v|` (s/m... 1/(m/s rad/s)).
+    /// The wheels' inertia's share of the envelope per unit of `omega |v|`, 1/(rad/s m/s).
     turning_share: T,
     /// A cap on the translational acceleration, m/s^2 (the controller's own limit; none by
     /// default).
@@ -266,35 +266,32 @@ impl<T: Real, const N: usize> Planner<T, N> {
     /// limit; a drive that would is planned conservatively).
     pub fn new(envelope: MotionEnvelope<T, N>) -> Self {
         let limits = Self::static_limits(&envelope);
+        let t = envelope.scaled_turning();
+        // One pass over the facets (n . a <= h, h their support with the static box): the
+        // translational slice's facets; the rotation capacity, the largest R alpha with
+        // (0, 0, R alpha) inside, min h / |n_z|; the turning term's share,
+        // g((T - I) (omega x v)) <= omega |v| max_j |((T-I)^T n_j)_xy| / h_j.
         let mut slice = [[(Vector2::zeros(), T::zero(), T::zero()); N]; N];
-        for ((n, d), slot) in envelope.facets().zip(slice.iter_mut().flatten()) {
-            let nxy = Vector2::new(n.x, n.y);
-            *slot = (nxy, real::sqrt(nxy.norm_squared()), d.abs().dot(&limits));
-        }
-        let coupling = envelope.scaled_coupling();
-        let rows: [(Vector2<T>, T); N] =
-            core::array::from_fn(|i| (Vector2::new(coupling[(i, 0)], coupling[(i, 1)]), coupling[(i, 2)]));
-        let radius = envelope.radius();
-        // Rotation: the largest R alpha with (0, 0, R alpha) inside: min over facets h / |n_z|.
         let mut rot = T::max_value().unwrap_or_else(T::one);
-        for (n, d) in envelope.facets() {
+        let mut turning = T::zero();
+        for ((n, d), slot) in envelope.facets().zip(slice.iter_mut().flatten()) {
             let h = d.abs().dot(&limits);
+            let nxy = Vector2::new(n.x, n.y);
+            *slot = (nxy, real::sqrt(nxy.norm_squared()), h);
             if n.z.abs() > T::default_epsilon() {
                 rot = real::min(rot, h / n.z.abs());
             }
-        }
-        let smax = envelope.wheel_speed_limit();
-        let spin = rows.iter().fold(T::zero(), |m, (_, z)| real::max(m, z.abs()));
-        // The turning term's share: g((T - I) (omega x v)) <= omega |v| max_j |((T-I)^T n_j)_xy| / h_j.
-        let t = envelope.scaled_turning();
-        let mut turning = T::zero();
-        for (n, d) in envelope.facets() {
-            let h = d.abs().dot(&limits);
             let m = t.tr_mul(n);
             if h > T::zero() {
                 turning = real::max(turning, real::sqrt(m.x * m.x + m.y * m.y) / h);
             }
         }
+        let coupling = envelope.scaled_coupling();
+        let rows: [(Vector2<T>, T); N] =
+            core::array::from_fn(|i| (Vector2::new(coupling[(i, 0)], coupling[(i, 1)]), coupling[(i, 2)]));
+        let radius = envelope.radius();
+        let smax = envelope.wheel_speed_limit();
+        let spin = rows.iter().fold(T::zero(), |m, (_, z)| real::max(m, z.abs()));
         let mut planner = Self {
             envelope,
             slice,
@@ -362,12 +359,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
     fn least_capacity(&self, a: &Vector2<T>, b: &Vector2<T>) -> T {
         let mut best = self.acceleration_cap;
         for (n, len, h) in self.slice.iter().flatten() {
-            if *len <= T::zero() {
-                continue;
-            }
-            // Both n and -n bound the slice: the largest |n . e| over the arc.
-            let within = |m: &Vector2<T>| cross(a, m) >= T::zero() && cross(m, b) >= T::zero();
-            let reach = if within(n) || within(&-*n) { *len } else { real::max(n.dot(a).abs(), n.dot(b).abs()) };
+            let reach = arc_reach(n, *len, a, b);
             if reach > T::zero() {
                 best = real::min(best, *h / reach);
             }
@@ -387,10 +379,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         let smax = self.envelope.wheel_speed_limit();
         let mut peak = T::zero();
         for (r, _) in &self.rows {
-            let len = real::sqrt(r.norm_squared());
-            let within = |m: &Vector2<T>| cross(a, m) >= T::zero() && cross(m, b) >= T::zero();
-            let reach = if within(r) || within(&-*r) { len } else { real::max(r.dot(a).abs(), r.dot(b).abs()) };
-            peak = real::max(peak, reach);
+            peak = real::max(peak, arc_reach(r, real::sqrt(r.norm_squared()), a, b));
         }
         if peak > T::zero() { smax / peak } else { T::max_value().unwrap_or_else(T::one) }
     }
@@ -713,19 +702,20 @@ impl<T: Real, const N: usize> Planner<T, N> {
         (*p.forward.get(last)? >= v1 - slack && *p.backward.first()? >= v0 - slack).then_some(p)
     }
 
-    /// The distance the fastest profile covers in `duration`, from `v0` to `v1`; `None` when
-    /// the duration is too short for the turn, the across axis or the speeds.
-    fn reach(&self, shape: &Shape<T>, d_input: (T, T, T, T, (T, T)), duration: T) -> Option<T> {
-        let (v0, v1, q0, q1, across) = d_input;
-        let loads = self.loads(shape, duration, q0, q1, across)?;
-        let p = self.passes(shape, &loads, duration, v0, v1)?;
+    /// The distance the fastest profile of `m` covers in `duration` along `sign` times the
+    /// line (`-1`: the mirrored move, whose fastest profile is the original's slowest);
+    /// `None` when the duration is too short for the turn, the across axis or the speeds.
+    fn reach(&self, shape: &Shape<T>, m: &Motion<T>, sign: T, duration: T) -> Option<T> {
+        let loads = self.loads(shape, duration, m.q0, m.q1, m.across)?;
+        let p = self.passes(shape, &loads, duration, m.v0 * sign, m.v1 * sign)?;
         Self::covered(shape, &p, duration)
     }
 
-    /// The least duration whose fastest profile covers at least `d`, found by bracketing and
-    /// a safeguarded secant (Illinois) iteration; `None` when none is found.
-    fn least_duration(&self, shape: &Shape<T>, input: (T, T, T, T, (T, T)), d: T, guess: T) -> Option<T> {
-        let f = |t: T| self.reach(shape, input, t).map(|x| x - d);
+    /// The least duration whose fastest profile (of `m` along `sign` times the line) covers
+    /// at least `sign d`, found by bracketing and a safeguarded secant (Illinois) iteration;
+    /// `None` when none is found.
+    fn least_duration(&self, shape: &Shape<T>, m: &Motion<T>, sign: T, guess: T) -> Option<T> {
+        let f = |t: T| self.reach(shape, m, sign, t).map(|x| x - m.d * sign);
         let two: T = nalgebra::convert(2.0);
         let (mut lo, mut f_lo): (T, Option<T>) = (T::zero(), None);
         let mut hi = real::max(guess, nalgebra::convert(1e-3));
@@ -809,8 +799,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
             T::zero()
         };
         let guess = two * real::sqrt(m.d.abs() / cap) + (m.v0.abs() + m.v1.abs()) / cap + turn;
-        let fast = self.least_duration(shape, (m.v0, m.v1, m.q0, m.q1, m.across), m.d, guess)?;
-        let slow = self.least_duration(shape, (-m.v0, -m.v1, m.q0, m.q1, m.across), -m.d, guess)?;
+        let fast = self.least_duration(shape, m, T::one(), guess)?;
+        let slow = self.least_duration(shape, m, -T::one(), guess)?;
         Some(real::max(fast, slow))
     }
 
@@ -919,35 +909,6 @@ impl<T: Real> Passes<T> {
     }
 }
 
-/// The two-piece (`+-A` then `-+A`) profile of least `|A|` from rate `v0` to rate `v1` that
-/// moves by `delta` in exactly `w` s: `(A, t1, t2)` with `A` the first piece's signed
-/// acceleration. With `k = v0 - v1`, `A^2 w^2 + A (2 (v0 + v1) w - 4 delta) - k^2 = 0`
-/// (first piece towards `+x`), its mirror image otherwise.
-fn two_piece<T: Real>(delta: T, v0: T, v1: T, w: T) -> Option<(T, T, T)> {
-    if !w.is_finite() || w <= T::zero() {
-        return None;
-    }
-    let half: T = nalgebra::convert(0.5);
-    let two: T = nalgebra::convert(2.0);
-    let four: T = nalgebra::convert(4.0);
-    for s in [T::one(), -T::one()] {
-        let (d, a0, a1) = (delta * s, v0 * s, v1 * s);
-        let k = a0 - a1;
-        let b = two * (a0 + a1) * w - four * d;
-        let disc = b * b + four * w * w * k * k;
-        let a = (-b + real::sqrt(disc)) / (two * w * w);
-        if a > T::zero() {
-            let t1 = (w - k / a) * half;
-            if t1 >= T::zero() && t1 <= w {
-                return Some((a * s, t1, w - t1));
-            }
-        } else if k == T::zero() && (a0 * w - d).abs() <= T::default_epsilon() * (d.abs() + T::one()) {
-            return Some((T::zero(), w, T::zero()));
-        }
-    }
-    None
-}
-
 /// `min(V, f0 + cf t, g1 + cb (L - t))` of a phase curve `(f0, cf, g1, cb, V)` at `t`.
 fn capped_min<T: Real>((f0, cf, g1, cb, cap): (T, T, T, T, T), len: T, t: T) -> T {
     real::min(cap, real::min(f0 + cf * t, g1 + cb * (len - t)))
@@ -1007,6 +968,13 @@ fn push_phase<T: Real>(shape: &mut Shape<T>, phase: Phase<T>) {
 /// +1 or -1.
 fn sign<T: Real>(x: T) -> T {
     if x < T::zero() { -T::one() } else { T::one() }
+}
+
+/// The largest `|n . e|` over the unit directions `e` from `a` to `b` (counter-clockwise, at
+/// most half a turn apart): `|n|` when `n` or `-n` lies on the arc, else the larger end.
+fn arc_reach<T: Real>(n: &Vector2<T>, len: T, a: &Vector2<T>, b: &Vector2<T>) -> T {
+    let within = |m: &Vector2<T>| cross(a, m) >= T::zero() && cross(m, b) >= T::zero();
+    if within(n) || within(&-*n) { len } else { real::max(n.dot(a).abs(), n.dot(b).abs()) }
 }
 
 /// The z component of the cross product of two plane vectors.

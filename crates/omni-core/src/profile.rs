@@ -35,7 +35,7 @@ pub struct Profile<T> {
 }
 
 impl<T: Real> Profile<T> {
-    /// A profile that stays at `x` with rate `v`... for a zero duration, or holds `x` at rate 0.
+    /// A profile that holds `x` at rate 0 (of zero duration; sampling it gives `x` at any time).
     pub fn hold(x: T) -> Self {
         let zero = Segment { t: T::zero(), x: T::zero(), v: T::zero(), a: T::zero() };
         let mut p = Self { segments: [zero; MAX_SEGMENTS], len: 1, duration: T::zero() };
@@ -136,35 +136,29 @@ fn half<T: Real>() -> T {
     nalgebra::convert(0.5)
 }
 
-/// The smallest acceleration magnitude `A` of a two-piece profile (`+-A` then `-+A`) that
-/// moves by `delta` in exactly `duration` s, starting at rate `v0` and ending at rate 0, and
-/// the length of its first piece; `None` for a duration that is not positive. The first
-/// piece accelerates towards `delta` (or away, when `v0` overshoots), the second brings the
-/// rate to zero.
-///
-/// With `t1 = (w - v0/A)/2` and `t2 = (w + v0/A)/2` (towards positive `delta`), the
-/// distance gives `A^2 w^2 + A (2 v0 w - 4 delta) - v0^2 = 0`; the positive root, and the
-/// mirror image when `t1` comes out negative.
-pub fn fixed_time_profile<T: Real>(delta: T, v0: T, duration: T) -> Option<(T, T, T)> {
-    if !duration.is_finite() || duration <= T::zero() {
+/// The two-piece (`+-A` then `-+A`) profile of least `|A|` from rate `v0` to rate `v1` that
+/// moves by `delta` in exactly `w` s: `(A, t1, t2)` with `A` the first piece's signed
+/// acceleration. With `k = v0 - v1`, `A^2 w^2 + A (2 (v0 + v1) w - 4 delta) - k^2 = 0`
+/// (first piece towards `+x`), its mirror image otherwise.
+pub fn two_piece<T: Real>(delta: T, v0: T, v1: T, w: T) -> Option<(T, T, T)> {
+    if !w.is_finite() || w <= T::zero() {
         return None;
     }
-    let w = duration;
+    let half: T = nalgebra::convert(0.5);
     let two: T = nalgebra::convert(2.0);
     let four: T = nalgebra::convert(4.0);
-    // Solve for the sign s of the first piece: s = +1 accelerates in +x first.
     for s in [T::one(), -T::one()] {
-        // In the mirrored frame (x -> s x) the first piece accelerates forward.
-        let (d, v) = (delta * s, v0 * s);
-        let b = two * v * w - four * d;
-        let disc = b * b + four * w * w * v * v;
+        let (d, a0, a1) = (delta * s, v0 * s, v1 * s);
+        let k = a0 - a1;
+        let b = two * (a0 + a1) * w - four * d;
+        let disc = b * b + four * w * w * k * k;
         let a = (-b + real::sqrt(disc)) / (two * w * w);
         if a > T::zero() {
-            let t1 = (w - v / a) * half();
+            let t1 = (w - k / a) * half;
             if t1 >= T::zero() && t1 <= w {
                 return Some((a * s, t1, w - t1));
             }
-        } else if a == T::zero() && v == T::zero() && d == T::zero() {
+        } else if k == T::zero() && (a0 * w - d).abs() <= T::default_epsilon() * (d.abs() + T::one()) {
             return Some((T::zero(), w, T::zero()));
         }
     }
@@ -176,13 +170,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn fixed_time_profile_lands_exactly() {
-        for (delta, v0, w) in [(1.0, 0.0, 2.0), (1.0, 1.0, 2.0), (-0.5, 2.0, 1.0), (0.3, -1.0, 1.5), (0.0, 1.0, 1.0)] {
-            let (a, t1, t2) = fixed_time_profile(delta, v0, w).unwrap();
+    fn two_piece_lands_exactly() {
+        for (delta, v0, v1, w) in [
+            (1.0, 0.0, 0.0, 2.0),
+            (1.0, 1.0, 0.0, 2.0),
+            (-0.5, 2.0, 0.0, 1.0),
+            (0.3, -1.0, 0.0, 1.5),
+            (0.0, 1.0, 0.0, 1.0),
+            (0.0, 0.5, -0.5, 1.0),
+            (2.0, 1.0, 1.5, 1.2),
+            (0.0, 0.0, 0.0, 0.7),
+        ] {
+            let (a, t1, t2) = two_piece(delta, v0, v1, w).unwrap();
             let mut p = Profile::start(0.0f64, v0);
             assert!(p.push(a, t1) && p.push(-a, t2));
             let (x, v) = p.end_state();
-            assert!((x - delta).abs() < 1e-12 && v.abs() < 1e-12, "{delta} {v0} {w}: {x} {v}");
+            assert!((x - delta).abs() < 1e-12 && (v - v1).abs() < 1e-12, "{delta} {v0} {v1} {w}: {x} {v}");
             assert!((p.duration() - w).abs() < 1e-12);
         }
     }
