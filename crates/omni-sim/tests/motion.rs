@@ -17,6 +17,14 @@ fn go(follower: FollowerKind, x: f64, y: f64, heading_deg: f64) -> (f64, usize) 
     s.command.tolerance = 0.01;
     s.command.waypoints = vec![WaypointSpec { x, y, heading_deg }];
     let r = run(&s, &mut |_| {}).unwrap();
+    let settled = settling_time(&r, x, y, heading_deg);
+    assert!(settled < 3.5, "{follower:?} to ({x}, {y}, {heading_deg}) never settled");
+    (settled, r.summary.slip_events)
+}
+
+/// The last time (s) the true pose of run `r` was more than 1 cm or 1 degree from
+/// `(x, y, heading_deg)`.
+fn settling_time(r: &omni_sim::RunResult, x: f64, y: f64, heading_deg: f64) -> f64 {
     let col = |n: &str| r.log.column(n).unwrap();
     let (t, px, py, h) = (col("t"), col("x"), col("y"), col("heading"));
     let mut settled = 0.0;
@@ -27,8 +35,27 @@ fn go(follower: FollowerKind, x: f64, y: f64, heading_deg: f64) -> (f64, usize) 
             settled = t[k];
         }
     }
-    assert!(settled < 3.5, "{follower:?} to ({x}, {y}, {heading_deg}) never settled");
-    (settled, r.summary.slip_events)
+    settled
+}
+
+/// `scenarios/planned_square.toml` (the demo's square with its patch, a quarter turn per
+/// side, no motor failure) is back at its start within 1 cm and 1 degree at 7.141 s, with 7
+/// slip events (the patch, which the planner does not know of); the same square with the
+/// proportional follower at 8.527 s, with 11.
+#[test]
+fn the_planned_square_is_done_sooner() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/planned_square.toml");
+    let planned = Scenario::load(&path).unwrap();
+    let mut proportional = planned.clone();
+    proportional.command.follower = FollowerKind::Proportional;
+    let (a, b) = (run(&planned, &mut |_| {}).unwrap(), run(&proportional, &mut |_| {}).unwrap());
+    let (ta, tb) = (settling_time(&a, 0.0, 0.0, 360.0), settling_time(&b, 0.0, 0.0, 360.0));
+    println!(
+        "planned {ta:.3} s, {} slip events; proportional {tb:.3} s, {}",
+        a.summary.slip_events, b.summary.slip_events
+    );
+    assert!((ta - 7.141).abs() < 0.01 && (tb - 8.527).abs() < 0.01, "planned {ta} s, proportional {tb} s");
+    assert_eq!((a.summary.slip_events, b.summary.slip_events), (7, 11));
 }
 
 /// The planned follower settles sooner than the proportional one on the three goals of the
