@@ -26,15 +26,16 @@
 //! **What the tests show** (`tests/planner.rs`): without a turn, every plan takes the
 //! bang-bang time of a simplex solver's largest acceleration along the line and the top
 //! speed the wheel-speed limit allows (to 1e-6; these are the time-optimal straight moves);
-//! for 150 random moves with turns and moving starts, every instant's wheel forces (the LP's
-//! least peak, with the wheels' inertia) and wheel speeds stay within the limits less the
-//! margins, and every plan ends on its goal. With a turn the shares are conservative: 1 m
-//! forward with a quarter turn takes 1.366 s on the default robot against 0.880 s without
-//! the turn.
+//! for 150 random moves with turns and moving, turning starts, every instant's wheel forces
+//! (the LP's least peak, with the wheels' inertia) and wheel speeds stay within the limits
+//! less the margins, and every plan ends on its goal. With a turn the shares are
+//! conservative: 1 m forward with a quarter turn takes 1.137 s on the default robot against
+//! 0.880 s without the turn; starts that move and turn fast (`omega |v|` above about 11) are
+//! not planned yet ([`PlanError::Infeasible`]).
 //!
-//! **Bounded work.** The time is found by a safeguarded secant iteration on the
-//! distance the bang-bang covers, at most [`MAX_ITERATIONS`] steps per template; everything
-//! else is closed form. No allocation, no panic.
+//! **Bounded work.** The time is found by bracketing (at most 41 doublings) and a safeguarded
+//! secant iteration on the distance the bang-bang covers (at most [`MAX_ITERATIONS`] steps),
+//! twice per template; everything else is closed form. No allocation, no panic.
 //!
 //! # Frames and units
 //!
@@ -49,6 +50,9 @@ use crate::motion::{Acceleration, Twist};
 use crate::odometry::{Pose, wrap_angle};
 use crate::profile::{Profile, two_piece};
 use crate::real::{self, Real};
+
+/// The largest magnitude of a start's or goal's number the planner takes (m, m/s, rad, rad/s).
+pub const MAX_MAGNITUDE: f64 = 1e6;
 
 /// The most secant steps the time search takes per template.
 pub const MAX_ITERATIONS: usize = 24;
@@ -75,8 +79,13 @@ impl<T: Real> State<T> {
 
     /// True when every number is finite.
     pub fn is_finite(&self) -> bool {
+        self.numbers().iter().all(|v| v.is_finite())
+    }
+
+    /// The pose, velocity and turn rate as six numbers.
+    fn numbers(&self) -> [T; 6] {
         let p = &self.pose;
-        [p.x, p.y, p.heading, self.vx, self.vy, self.omega].iter().all(|v| v.is_finite())
+        [p.x, p.y, p.heading, self.vx, self.vy, self.omega]
     }
 }
 
@@ -114,6 +123,9 @@ impl<T: Real> Reference<T> {
 pub enum PlanError {
     /// The start or goal has a number that is not finite.
     NonFinite,
+    /// The start or goal has a number beyond [`MAX_MAGNITUDE`] (m, m/s, rad, rad/s): no
+    /// robot of this kind is there, and the arithmetic would lose its precision.
+    OutOfRange,
     /// No template found a time within the search (the envelope leaves no acceleration
     /// along the line, e.g. with too many motors failed).
     Infeasible,
@@ -123,6 +135,7 @@ impl core::fmt::Display for PlanError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
             PlanError::NonFinite => "the start or goal of a plan is not finite",
+            PlanError::OutOfRange => "the start or goal of a plan has a number beyond 1e6 (m, m/s, rad, rad/s)",
             PlanError::Infeasible => "no plan within the motion envelope reaches the goal",
         })
     }
@@ -413,8 +426,9 @@ impl<T: Real, const N: usize> Planner<T, N> {
     ///
     /// # Errors
     ///
-    /// [`PlanError::NonFinite`] for a non-finite start or goal; [`PlanError::Infeasible`] when
-    /// the envelope leaves the robot no way along the line.
+    /// [`PlanError::NonFinite`] for a non-finite start or goal, [`PlanError::OutOfRange`] for
+    /// one beyond [`MAX_MAGNITUDE`]; [`PlanError::Infeasible`] when the envelope leaves the
+    /// robot no way along the line.
     pub fn plan(&self, start: &State<T>, goal: &State<T>) -> Result<Trajectory<T>, PlanError> {
         self.plan_with(start, goal).map(|(t, _)| t)
     }
@@ -428,12 +442,16 @@ impl<T: Real, const N: usize> Planner<T, N> {
         if !start.is_finite() || !goal.is_finite() {
             return Err(PlanError::NonFinite);
         }
+        let limit: T = nalgebra::convert(MAX_MAGNITUDE);
+        if start.numbers().iter().chain(goal.numbers().iter()).any(|v| v.abs() > limit) {
+            return Err(PlanError::OutOfRange);
+        }
         let p0 = Vector2::new(start.pose.x, start.pose.y);
         let p1 = Vector2::new(goal.pose.x, goal.pose.y);
         let d = real::sqrt((p1 - p0).norm_squared());
         let (v_start, v_goal) = (Vector2::new(start.vx, start.vy), Vector2::new(goal.vx, goal.vy));
         let tiny: T = nalgebra::convert(1e-6);
-        let u = if d > tiny {
+        let u = if d > T::zero() {
             (p1 - p0) / d
         } else if v_start.norm_squared() > tiny * tiny {
             v_start / real::sqrt(v_start.norm_squared())
@@ -500,8 +518,10 @@ impl<T: Real, const N: usize> Planner<T, N> {
     fn shape(&self, template: Template, u: &Vector2<T>, psi0: T, delta: T, omega0: T) -> Option<Shape<T>> {
         let c = |x: f64| nalgebra::convert::<f64, T>(x);
         let (zero, one, half) = (T::zero(), T::one(), c(0.5));
-        let small_turn = delta.abs() < c(1e-4) && omega0.abs() < c(1e-3);
-        let at_rest = omega0.abs() < c(1e-3);
+        // Only a move without any turn goes without a rotation window: a small turn still
+        // needs its share of the envelope (a heading step of 1e-4 rad in no time does not).
+        let small_turn = delta == zero && omega0 == zero;
+        let at_rest = omega0 == zero;
         let psi1 = psi0 + delta;
         let mut shape = Shape {
             phases: [Phase { end: one, rotation: None, capacity: zero, speed: zero }; 5],
@@ -522,7 +542,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
                 *r = Rotation { start, end, delta: by, rate };
                 shape.rotation_count += 1;
             }
-            if rate.abs() < c(1e-3) {
+            if rate == zero {
                 let mid = from + by * half;
                 let (ca, sa) = self.sweep(u, from, mid);
                 let (cb, sb) = self.sweep(u, mid, from + by);
@@ -608,6 +628,8 @@ struct Loads<T> {
     across: (T, T),
     /// The across axis's share of the acceleration envelope and of the speed limit.
     across_share: (T, T),
+    /// The across axis's peak speed, m/s.
+    across_peak: T,
 }
 
 /// The line's profile over one duration: speeds at the phase boundaries of the forward
@@ -641,7 +663,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
         if share.0 > T::one() || share.1 > T::one() {
             return None;
         }
-        Some(Loads { rotation, across: (a, t1), across_share: share })
+        Some(Loads { rotation, across: (a, t1), across_share: share, across_peak: peak })
     }
 
     /// The line's capacity in phase `k` given a bound `speed` on its speed there, and the
@@ -652,13 +674,22 @@ impl<T: Real, const N: usize> Planner<T, N> {
             Some((a, _, peak)) => (a.abs() / self.rotation_capacity, *peak),
             None => (T::zero(), T::zero()),
         };
-        let turning = self.turning_share * peak * speed;
-        let share = T::one() - accel - loads.across_share.0 - turning;
+        let left = T::one() - accel - loads.across_share.0;
         let speed_share = T::one() - peak / self.rotation_speed - loads.across_share.1;
-        if share < T::zero() || speed_share <= T::zero() {
+        // The wheels' inertia takes `turning_share omega |v|`, |v| at most the line's speed
+        // plus the across axis's: the speed is capped where that would take more than half
+        // of what the rotation and the across axis leave.
+        let per_speed = self.turning_share * peak;
+        let mut cap = phase.speed * speed_share;
+        if per_speed > T::zero() {
+            let half: T = nalgebra::convert(0.5);
+            cap = real::min(cap, half * left / per_speed - loads.across_peak);
+        }
+        let share = left - per_speed * (speed + loads.across_peak);
+        if share < T::zero() || speed_share <= T::zero() || cap <= T::zero() {
             return None;
         }
-        Some((phase.capacity * share, phase.speed * speed_share))
+        Some((phase.capacity * share, cap))
     }
 
     /// The forward and backward passes of the line for `duration` from speed `v0` to `v1`.

@@ -105,7 +105,7 @@ fn the_default_robots_times() {
     assert!((capacity(0.0) - 5.161).abs() < 1e-3);
     assert!((2.0 * (1.0 / weakest).sqrt() - 1.169).abs() < 1e-3);
     let cases = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 1.0, 0.0), (1.0, 0.0, 90.0)];
-    let expected = [[0.8803, 1.0616, 1.3791, 1.3660], [0.9279, 1.1190, 1.4537, 1.4399]];
+    let expected = [[0.8803, 1.0616, 1.3791, 1.1365], [0.9279, 1.1190, 1.4537, 1.1980]];
     for (margin, want) in [0.0, 0.1].iter().zip(expected) {
         let (_, planner) = planner(*margin, *margin * 0.5);
         for ((x, y, h), want) in cases.iter().zip(want) {
@@ -118,7 +118,8 @@ fn the_default_robots_times() {
     }
 }
 
-/// 150 random moves, with turns and moving starts: the trajectory starts at the start, ends at
+/// 150 random moves, with turns, moving and turning starts (up to 2.5 m/s each way and
+/// 8 rad/s) and tiny re-plans at the goal: the trajectory starts at the start, ends at
 /// the goal at rest, is continuous, and at every instant the wheel forces it needs (the LP's
 /// least peak for the body-frame acceleration with the wheels' inertia) stay within the
 /// force limits less the margin, and the wheel speeds within the speed limit less its margin.
@@ -130,20 +131,37 @@ fn every_plan_lands_on_its_goal_inside_the_model() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
     let (mut worst_force, mut worst_speed, mut worst_landing): (f64, f64, f64) = (0.0, 0.0, 0.0);
     let mut templates = std::collections::BTreeMap::new();
+    let mut infeasible = 0;
     for case in 0..150 {
         let mut r = |a: f64, b: f64| rng.random_range(a..b);
+        // A third start moving (up to 2.5 m/s each way, turning up to 8 rad/s), a tenth
+        // with a turn of at most 1e-4 rad over at most 1 mm (a re-plan at the goal).
+        let moving = case % 3 == 0;
         let start = State {
             pose: Pose { x: r(-1.0, 1.0), y: r(-1.0, 1.0), heading: r(-3.0, 3.0) },
-            vx: if case % 3 == 0 { r(-1.0, 1.0) } else { 0.0 },
-            vy: if case % 3 == 0 { r(-1.0, 1.0) } else { 0.0 },
-            omega: if case % 3 == 0 { r(-2.0, 2.0) } else { 0.0 },
+            vx: if moving { r(-2.5, 2.5) } else { 0.0 },
+            vy: if moving { r(-2.5, 2.5) } else { 0.0 },
+            omega: if moving { r(-8.0, 8.0) } else { 0.0 },
         };
-        let goal = State::at_rest(Pose {
-            x: r(-3.0, 3.0),
-            y: r(-3.0, 3.0),
-            heading: if case % 2 == 0 { r(-3.1, 3.1) } else { start.pose.heading },
-        });
-        let (trajectory, template) = planner.plan_with(&start, &goal).unwrap();
+        let goal = if case % 10 == 1 {
+            let p = start.pose;
+            State::at_rest(Pose { x: p.x + r(-1e-3, 1e-3), y: p.y, heading: p.heading + r(-1e-4, 1e-4) })
+        } else {
+            State::at_rest(Pose {
+                x: r(-3.0, 3.0),
+                y: r(-3.0, 3.0),
+                heading: if case % 2 == 0 { r(-3.1, 3.1) } else { start.pose.heading },
+            })
+        };
+        let Ok((trajectory, template)) = planner.plan_with(&start, &goal) else {
+            // Not yet planned: starts that turn fast while moving fast, whose wheels'
+            // inertia alone takes most of the envelope (the speed cap for the turning share
+            // falls below the start speed).
+            let spin = start.omega.abs() * start.vx.hypot(start.vy);
+            assert!(spin > 11.0, "case {case}: no plan from {start:?} to {goal:?}");
+            infeasible += 1;
+            continue;
+        };
         *templates.entry(format!("{template:?}")).or_insert(0) += 1;
         let t_end = trajectory.duration();
         let first = trajectory.sample(0.0).state;
@@ -197,7 +215,41 @@ fn every_plan_lands_on_its_goal_inside_the_model() {
             );
         }
     }
+    assert_eq!(infeasible, 11, "moving, turning starts without a plan");
     println!(
-        "templates {templates:?}; worst force {worst_force:.4}, wheel speed {worst_speed:.4} of the limits; landing {worst_landing:.1e}"
+        "templates {templates:?}; {infeasible} of 150 without a plan; worst force {worst_force:.4}, wheel speed {worst_speed:.4} of the limits; landing {worst_landing:.1e}"
     );
+}
+
+/// Edge cases: no move at all, a heading step of 9e-5 rad in place, a goal 1e-7 m away
+/// behind the robot, a turn rate of 9e-4 rad/s at the goal, fast spins (5 to 40 rad/s) to
+/// stop, and numbers beyond 1e6 refused; every plan stays inside the model and lands.
+#[test]
+fn edge_cases_are_planned_or_refused() {
+    use omni_core::planner::PlanError;
+    let (robot, planner) = planner(0.1, 0.05);
+    let at = |x: f64, heading: f64| State::at_rest(Pose { x, y: 0.0, heading });
+    let spinning = |omega: f64| State { omega, ..at(0.0, 0.0) };
+    let mut cases = vec![(at(0.0, 0.0), at(0.0, 0.0)), (at(0.0, 0.0), at(0.0, 9e-5)), (at(0.0, 0.0), at(-1e-7, 0.0))];
+    cases.push((spinning(9e-4), at(0.0, 0.0)));
+    for omega in [5.0, 10.0, 20.0, 40.0] {
+        cases.push((spinning(omega), at(0.0, 0.0)));
+        cases.push((spinning(omega), at(1.0, 0.0)));
+    }
+    for (k, (start, goal)) in cases.iter().enumerate() {
+        let trajectory = planner.plan(start, goal).unwrap_or_else(|e| panic!("case {k}: {e}"));
+        let end = trajectory.sample(trajectory.duration()).state;
+        let off = (end.pose.x - goal.pose.x).abs() + (end.pose.y - goal.pose.y).abs();
+        let turn = omni_core::odometry::wrap_angle(end.pose.heading - goal.pose.heading).abs();
+        assert!(off < 1e-9 && turn < 1e-9 && end.omega.abs() < 1e-9, "case {k}: ends {off} m, {turn} rad off");
+        for i in 0..=400 {
+            let reference = trajectory.sample(trajectory.duration() * f64::from(i) / 400.0);
+            let (twist, rate) = reference.body();
+            let force = least_peak(&robot, &robot.acceleration_for(&rate, &twist)) / (TRACTION * 0.9);
+            assert!(force <= 1.0 + 1e-6, "case {k}: force {force} of the limit");
+        }
+    }
+    let far = State { vx: 1e300, ..at(0.0, 0.0) };
+    assert_eq!(planner.plan(&far, &at(1.0, 0.0)), Err(PlanError::OutOfRange));
+    assert_eq!(planner.plan(&at(0.0, f64::NAN), &at(1.0, 0.0)), Err(PlanError::NonFinite));
 }
