@@ -113,7 +113,11 @@ impl<const N: usize> Harness<N> {
 /// the plans accelerate at most `g(A)`, the envelope's largest acceleration with that box;
 /// `g` falls as `A` grows, so the box is taken at the crossing `g(A) = A` (bisection), no
 /// larger than the controller's own limit.
-fn planner<const N: usize>(s: &Scenario, model: &Model<N>) -> Result<Planner<f64, N>, SimError> {
+///
+/// # Errors
+///
+/// [`SimError::Core`] when omni-core rejects the load-transfer model or the envelope.
+pub fn planner<const N: usize>(s: &Scenario, model: &Model<N>) -> Result<Planner<f64, N>, SimError> {
     let c = &model.config;
     let core = |field: &'static str| move |source| SimError::Core { field: field.into(), source };
     let shifting = LoadTransferModel::new(model.robot.layout(), s.robot.mass, s.robot.com_height, s.controller.mu)

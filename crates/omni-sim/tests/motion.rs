@@ -39,7 +39,7 @@ fn settling_time(r: &omni_sim::RunResult, x: f64, y: f64, heading_deg: f64) -> f
 }
 
 /// `scenarios/planned_square.toml` (the demo's square with its patch, a quarter turn per
-/// side, no motor failure) is back at its start within 1 cm and 1 degree at 7.141 s, with 7
+/// side, no motor failure) is back at its start within 1 cm and 1 degree at 6.221 s, with 6
 /// slip events (the patch, which the planner does not know of); the same square with the
 /// proportional follower at 8.527 s, with 11.
 #[test]
@@ -54,16 +54,15 @@ fn the_planned_square_is_done_sooner() {
         "planned {ta:.3} s, {} slip events; proportional {tb:.3} s, {}",
         a.summary.slip_events, b.summary.slip_events
     );
-    assert!((ta - 7.141).abs() < 0.01 && (tb - 8.527).abs() < 0.01, "planned {ta} s, proportional {tb} s");
-    assert_eq!((a.summary.slip_events, b.summary.slip_events), (7, 11));
+    assert!((ta - 6.221).abs() < 0.01 && (tb - 8.527).abs() < 0.01, "planned {ta} s, proportional {tb} s");
+    assert_eq!((a.summary.slip_events, b.summary.slip_events), (6, 11));
 }
 
 /// The planned follower settles sooner than the proportional one on the three goals of the
 /// issue's table (measured: 1.222 / 1.394 / 1.800 s against 1.547 / 1.548 / 2.001 s), and
-/// goes 1 m forward in 1.25 s without a slip (the plan itself takes 1.00 s at the
-/// controller's 4 m/s^2). Not yet with a turn: 1 m forward turning a quarter turn settles in
-/// 1.740 s against the proportional follower's 1.558 s (the planner's turning shares are
-/// conservative; docs/MOTION.md).
+/// goes 1 m forward in 1.25 s without a slip (the plan itself takes 1.154 s at the 3.0 m/s^2
+/// the load-transfer grip leaves). Not yet with a turn: 1 m forward turning a quarter turn settles in
+/// 1.700 s against the proportional follower's 1.558 s (docs/MOTION.md).
 #[test]
 fn the_planned_follower_gets_there_sooner() {
     let goals = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 1.0, 0.0), (1.0, 0.0, 90.0)];
@@ -81,4 +80,20 @@ fn the_planned_follower_gets_there_sooner() {
     }
     let (forward, slips) = go(FollowerKind::Planned, 1.0, 0.0, 0.0);
     assert!(forward < 1.25 && slips == 0, "1 m forward: {forward} s, {slips} slip events");
+}
+
+/// The simulator's planner for the default robot: the load-transfer grip's fixed point
+/// leaves 3.0 m/s^2 forward (the front wheels unload while the robot accelerates), so 1 m
+/// forward plans 1.154 s, not the 1.00 s of the controller's 4 m/s^2.
+#[test]
+fn the_simulators_planner_keeps_the_grip_under_load_transfer() {
+    use omni_core::planner::State;
+    let s = Scenario::demo();
+    let model = omni_sim::model::build::<4>(&s).unwrap();
+    let planner = omni_sim::world::planner(&s, &model).unwrap();
+    let forward = planner.capacity(&nalgebra::Vector2::new(1.0, 0.0));
+    let goal = State::at_rest(omni_core::Pose { x: 1.0, y: 0.0, heading: 0.0 });
+    let t = planner.plan(&State::at_rest(omni_core::Pose::default()), &goal).unwrap().duration();
+    println!("forward capacity {forward:.4} m/s^2, 1 m in {t:.4} s");
+    assert!((forward - 3.0).abs() < 0.01 && (t - 1.154).abs() < 0.002, "{forward} m/s^2, {t} s");
 }
