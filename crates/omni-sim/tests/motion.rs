@@ -38,26 +38,6 @@ fn settling_time(r: &omni_sim::RunResult, x: f64, y: f64, heading_deg: f64) -> f
     settled
 }
 
-/// `scenarios/planned_square.toml` (the demo's square with its patch, a quarter turn per
-/// side, no motor failure) is back at its start within 1 cm and 1 degree at 6.221 s, with 6
-/// slip events (the patch, which the planner does not know of); the same square with the
-/// proportional follower at 8.527 s, with 11.
-#[test]
-fn the_planned_square_is_done_sooner() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/planned_square.toml");
-    let planned = Scenario::load(&path).unwrap();
-    let mut proportional = planned.clone();
-    proportional.command.follower = FollowerKind::Proportional;
-    let (a, b) = (run(&planned, &mut |_| {}).unwrap(), run(&proportional, &mut |_| {}).unwrap());
-    let (ta, tb) = (settling_time(&a, 0.0, 0.0, 360.0), settling_time(&b, 0.0, 0.0, 360.0));
-    println!(
-        "planned {ta:.3} s, {} slip events; proportional {tb:.3} s, {}",
-        a.summary.slip_events, b.summary.slip_events
-    );
-    assert!((ta - 6.221).abs() < 0.01 && (tb - 8.527).abs() < 0.01, "planned {ta} s, proportional {tb} s");
-    assert_eq!((a.summary.slip_events, b.summary.slip_events), (6, 11));
-}
-
 /// The planned follower settles sooner than the proportional one on the three goals of the
 /// issue's table (measured: 1.222 / 1.394 / 1.800 s against 1.547 / 1.548 / 2.001 s), and
 /// goes 1 m forward in 1.25 s without a slip (the plan itself takes 1.154 s at the 3.0 m/s^2
@@ -80,6 +60,44 @@ fn the_planned_follower_gets_there_sooner() {
     }
     let (forward, slips) = go(FollowerKind::Planned, 1.0, 0.0, 0.0);
     assert!(forward < 1.25 && slips == 0, "1 m forward: {forward} s, {slips} slip events");
+}
+
+/// The demo's square (its patch, a quarter turn per side) without its motor failure, with
+/// a 1 cm tolerance: the planned follower is back at its start within 1 cm and 1 degree at
+/// 6.221 s with 6 slip events (the patch, which the planner does not know of), the
+/// proportional follower at 8.527 s with 11. Not shipped as a scenario: the speed-residual
+/// motor monitor drops a healthy motor in both runs (motor 1 at 5.899 s with the planned
+/// follower, turning at up to 6 rad/s on the last side; motor 2 at 2.190 s with the
+/// proportional one, whose 1 cm tolerance makes it hunt around the first corner): issue 22's
+/// false alarms, asserted here so that their fix shows.
+#[test]
+fn the_planned_square_is_done_sooner() {
+    let mut planned = Scenario::demo();
+    planned.faults.clear();
+    planned.sim.duration = 9.0;
+    planned.command.follower = FollowerKind::Planned;
+    planned.command.tolerance = 0.01;
+    let mut proportional = planned.clone();
+    proportional.command.follower = FollowerKind::Proportional;
+    let (a, b) = (run(&planned, &mut |_| {}).unwrap(), run(&proportional, &mut |_| {}).unwrap());
+    let (ta, tb) = (settling_time(&a, 0.0, 0.0, 360.0), settling_time(&b, 0.0, 0.0, 360.0));
+    println!(
+        "planned {ta:.3} s, {} slip events; proportional {tb:.3} s, {}",
+        a.summary.slip_events, b.summary.slip_events
+    );
+    assert!((ta - 6.221).abs() < 0.01 && (tb - 8.527).abs() < 0.01, "planned {ta} s, proportional {tb} s");
+    assert_eq!((a.summary.slip_events, b.summary.slip_events), (6, 11));
+    let dropped_at = |r: &omni_sim::RunResult, k: usize| {
+        let (t, healthy) = (r.log.column("t").unwrap(), r.log.column(&format!("healthy_{k}")).unwrap());
+        healthy.iter().position(|h| *h < 0.5).map(|i| t[i])
+    };
+    let planned_drops: Vec<_> = (0..4).map(|k| dropped_at(&a, k)).collect();
+    assert!(planned_drops[1].is_some_and(|t| (t - 5.899).abs() < 0.002), "{planned_drops:?}");
+    assert!(planned_drops.iter().enumerate().all(|(k, d)| k == 1 || d.is_none()), "{planned_drops:?}");
+    let proportional_drops: Vec<_> = (0..4).map(|k| dropped_at(&b, k)).collect();
+    println!("drops: planned {planned_drops:?}, proportional {proportional_drops:?}");
+    assert!(proportional_drops[2].is_some_and(|t| (t - 2.190).abs() < 0.002), "{proportional_drops:?}");
+    assert!(proportional_drops.iter().enumerate().all(|(k, d)| k == 2 || d.is_none()), "{proportional_drops:?}");
 }
 
 /// The simulator's planner for the default robot: the load-transfer grip's fixed point
