@@ -20,7 +20,12 @@
 //! with `sigma_i` the slip velocity of contact i (chassis contact point, minus the rim, plus
 //! the roller's spin), `|s|_eps = sqrt(|s|^2 + eps^2)` the regularised Coulomb law of the
 //! whole contact (drive and roller forces share one friction cone `|F| <= mu N`), and the
-//! potentials whose gradients are the bearing friction and the motor torque. Its
+//! potentials whose gradients are the bearing friction and the motor torque through the
+//! gearbox. The gearbox's loss is friction in the mesh proportional to the torque it
+//! transmits, set-valued at rest like the contacts' and regularised like them (over
+//! [`GEAR_SLIP_SHARE`] of `slip_speed`): the wheel gets `eta` of the rotor's torque while
+//! the motor drives it, the rotor `eta` of the wheel's while it brakes, anything between at
+//! rest, so a wheel near stall passes a torque continuous in its speed. Its
 //! stationarity conditions are exactly the implicit Euler equations of motion; Newton's
 //! method with a backtracking line search finds it (no step size, friction stiffness or
 //! `slip_speed` makes it unstable). The error is first order in `h`.
@@ -42,6 +47,14 @@ use crate::scenario::{FloorSpec, PatchSpec};
 
 /// Regularisation speed of the motors' Coulomb friction, rad/s at the motor.
 pub const MOTOR_FRICTION_SPEED: f64 = 1.0;
+
+/// The gearbox's friction is regularised over this share of the floor's `slip_speed`
+/// (referred to the rim, `slip_speed / r` rad/s at the wheel): a gear mesh is far stiffer than
+/// a tyre, so a wheel held by the floor creeps in its tyre, not in its gear, and passes the
+/// torque a real gear motor passes at stall, `eta T` (at the creep `u` of a pushing wheel
+/// the gear gives about `eta + (1 - eta) share slip_speed / u` of `T`: 0.2 % of `T` more
+/// than `eta T` at half the grip, where `u` is about `slip_speed / 2`).
+pub const GEAR_SLIP_SHARE: f64 = 1e-2;
 
 /// The largest number of Newton iterations per step (each reduces the error quadratically
 /// near the solution; 1 or 2 are typical, a few more at a stick-slip transition).
@@ -282,12 +295,40 @@ fn coulomb(c: f64, e: f64, x: f64) -> (f64, f64) {
     (c * x / d, c * e / (d * d))
 }
 
+/// The gearbox as Coulomb friction in the mesh, proportional to the torque it transmits: the
+/// torque `W` it passes to the wheel from the rotor's torque `t` (both at the wheel, N m) at
+/// wheel speed `w` (rad/s), and `dW/dw` given `dt = dt/dw`. `loss = 1 - eta`; the friction's
+/// sign follows `w` through the regularised `|s| = |w| / (|w| + e)`, `q = 1 - loss |s|`:
+///
+/// * the rotor drives the wheel (`t w >= 0`): the wheel gets `W = q t`, `eta t` in motion;
+/// * the wheel drives the rotor (`t w < 0`, braking): the rotor gets `q` of the wheel's
+///   torque, `W = t / q`, `t / eta` in motion.
+///
+/// That is a friction torque `t - W` of at most `loss max(|t|, |W|)` against the motion: the
+/// set-valued law (any `W` between `eta t` and `t / eta` at rest) regularised like the
+/// contacts'. `W` is continuous in `w` and in `t` (both branches give `W = t` at `w = 0` and
+/// `W = 0` at `t = 0`), as is `dW/dw` at `w = 0`; and `dW/dw < 0` wherever `dt/dw <= 0`, so the
+/// wheel's potential stays convex and the step's minimiser unique. The friction's power
+/// `(t - W) w` is never negative.
+#[inline]
+fn gearbox(t: f64, dt: f64, loss: f64, e: f64, w: f64) -> (f64, f64) {
+    let d = w.abs() + e;
+    let q = 1.0 - loss * w.abs() / d;
+    // d|s|/d|w|, and t sign(w) = |t| when the rotor drives, -|t| when the wheel does.
+    let slope = loss * t.abs() * e / (d * d);
+    if t * w >= 0.0 { (t * q, dt * q - slope) } else { (t / q, dt / q - slope / (q * q)) }
+}
+
 /// Per-wheel data of one step: the motor's current as an affine function of the new wheel
 /// speed, `i(w) = clamp(alpha - beta w, -limit, limit)`, and the rest.
 #[derive(Clone, Copy, Debug, Default)]
 struct WheelStep {
-    /// Gearbox torque factor `G k_t` times the efficiency factor of this step's direction.
+    /// The rotor's torque at the wheel per amp, `G k_t`, N m/A (before the gearbox's loss).
     torque_per_amp: f64,
+    /// The gearbox's loss share `1 - eta` and its friction's regularisation speed, rad/s at
+    /// the wheel (see [`gearbox`]).
+    gear_loss: f64,
+    gear_speed: f64,
     alpha: f64,
     beta: f64,
     limit: f64,
@@ -313,26 +354,23 @@ impl WheelStep {
         (self.alpha - self.beta * w).clamp(-self.limit, self.limit)
     }
 
-    /// The gradient and curvature of the wheel's potential `U(w)`: the motor's torque (its
-    /// negative), an external torque (its negative), and the gearbox friction (the friction
-    /// torque, returned as the third value too).
+    /// The gradient and curvature of the wheel's potential `U(w)`: the torque the gearbox
+    /// passes from the motor (its negative), an external torque (its negative), and the
+    /// motor's viscous and Coulomb friction. Also returns the friction torque, and the
+    /// gearbox's torque on the wheel with its slope `dW/dw` (N m, N m s/rad).
     #[inline]
-    fn potential(&self, w: f64) -> (f64, f64, f64) {
-        let (mut g, mut c) = (0.0, 0.0);
+    fn potential(&self, w: f64) -> (f64, f64, f64, (f64, f64)) {
+        let mut shaft = (0.0, 0.0);
         if self.powered {
             let raw = self.alpha - self.beta * w;
             let k = self.torque_per_amp;
-            if raw.abs() <= self.limit {
-                g -= k * raw;
-                c += k * self.beta;
-            } else {
-                g -= k * raw.signum() * self.limit;
-            }
+            let (t, dt) =
+                if raw.abs() <= self.limit { (k * raw, -k * self.beta) } else { (k * raw.signum() * self.limit, 0.0) };
+            shaft = gearbox(t, dt, self.gear_loss, self.gear_speed, w);
         }
-        g -= self.torque;
         let (cf, cc) = coulomb(self.coulomb, self.coulomb_speed, w);
         let friction = self.viscous * w + cf;
-        (g + friction, c + self.viscous + cc, friction)
+        (friction - shaft.0 - self.torque, self.viscous + cc - shaft.1, friction, shaft)
     }
 
     /// The roller bearing's friction force at spin `rho` (gradient of its potential) and slope.
@@ -374,16 +412,23 @@ struct WheelBlock {
     contact: Vector2<f64>,
     /// The roller bearing's friction force, N.
     bearing: f64,
-    /// The gearbox friction torque at the wheel, N m.
+    /// The motor's friction torque at the wheel, N m.
     friction: f64,
+    /// The gearbox's torque on the wheel, N m, and its slope with the wheel speed, N m s/rad.
+    shaft: f64,
+    shaft_slope: f64,
     /// Slopes of the floor's force with the slip, `dF/dsigma = -K` (K symmetric: k11, k12,
     /// k22), N s/m; of the bearing force with the spin; of the friction torque with the speed.
     k: (f64, f64, f64),
     bearing_slope: f64,
     friction_slope: f64,
     /// The scales on which those slopes change: `|sigma|_eps`, `|rho| + e`, `|w| + e`, and
-    /// the motor current's distance from its limit (A).
+    /// the motor current's distance from its limit and from zero (A; the gearbox's law
+    /// bends at zero torque).
     scales: (f64, f64, f64, f64),
+    /// The wheel speed's scale of the gearbox's law, `|w| + e` (rad/s; infinite when the
+    /// gearbox passes no torque): see [`GEAR_RESOLUTION`].
+    gear_scale: f64,
     /// The current's slope with the wheel speed (A s/rad) in the affine region.
     current_slope: f64,
     /// The slip's derivatives: contact point (for the turn rate), `-r d` (wheel), `n` (roller).
@@ -407,6 +452,14 @@ impl WheelBlock {
 /// forces, so the energy balance stays exact.
 const LINEAR_TOLERANCE: f64 = 1e-5;
 
+/// The gearbox's law bends over a band of wheel speeds far narrower than
+/// [`LINEAR_TOLERANCE`] and [`SOLVER_TOLERANCE`] resolve (a hundredth of the tyre's, see
+/// [`GEAR_SLIP_SHARE`]), so its wheel speed is resolved relative to its scale `|w| + e`: a
+/// step is linearised, or the solution accepted, only when the next Newton step changes the
+/// wheel speed by less than this share of it. The torque the linearised law then leaves off
+/// is below `(1 - eta) |T| share^2`, 1e-5 of the torque.
+const GEAR_RESOLUTION: f64 = 1e-2;
+
 /// The step's gradient and Hessian at one point.
 #[derive(Clone, Copy, Debug)]
 struct Assembly<const N: usize> {
@@ -422,8 +475,9 @@ struct Assembly<const N: usize> {
 const SOLVER_TOLERANCE: f64 = 1e-8;
 
 impl<const N: usize> Assembly<N> {
-    /// True when the Newton step `d` moves no contact by more than [`SOLVER_TOLERANCE`]:
-    /// the point is then that close to the solution (convergence is quadratic).
+    /// True when the Newton step `d` moves no contact by more than [`SOLVER_TOLERANCE`] and
+    /// no wheel by more than [`GEAR_RESOLUTION`] of its gearbox's scale: the point is then
+    /// that close to the solution (convergence is quadratic).
     fn negligible(&self, d: &State<N>) -> bool {
         let body = d.v.amax().max(d.omega.abs() * self.reach);
         let wheels = self
@@ -431,7 +485,8 @@ impl<const N: usize> Assembly<N> {
             .iter()
             .enumerate()
             .fold(0.0f64, |m, (k, b)| m.max((d.w[k] * b.radius).abs()).max(d.rho[k].abs()));
-        body.max(wheels) <= SOLVER_TOLERANCE
+        let gears = self.wheels.iter().enumerate().all(|(k, b)| d.w[k].abs() <= GEAR_RESOLUTION * b.gear_scale);
+        body.max(wheels) <= SOLVER_TOLERANCE && gears
     }
 
     /// The Newton step, by the Schur complement onto the body's three unknowns.
@@ -458,13 +513,16 @@ impl<const N: usize> Assembly<N> {
     /// The assembly moved by the Newton step `d` with every force law linearised, when each
     /// moves by less than [`LINEAR_SHARE`] of its bending scale (else `None`). Its forces
     /// make the step's equations hold exactly for the linearised laws.
-    fn linearised(&self, d: &State<N>) -> Option<Assembly<N>> {
+    /// With `check` false the laws are linearised whatever the step (for a last step too
+    /// small to matter, [`Assembly::negligible`]).
+    fn linearised(&self, d: &State<N>, check: bool) -> Option<Assembly<N>> {
         let mut out = *self;
-        let bent = |change: f64, scale: f64| 0.5 * change * change / scale > LINEAR_TOLERANCE;
+        let bent = |change: f64, scale: f64| check && 0.5 * change * change / scale > LINEAR_TOLERANCE;
         for (k, b) in out.wheels.iter_mut().enumerate() {
             let (dw, drho) = (d.w[k], d.rho[k]);
             let (root, spin, speed, margin) = b.scales;
-            let ok_motor = (b.current_slope * dw).abs() < margin;
+            let ok_motor =
+                !check || ((b.current_slope * dw).abs() < margin && dw.abs() <= GEAR_RESOLUTION * b.gear_scale);
             if !ok_motor || bent(drho, spin) || bent(dw * b.radius, speed * b.radius) {
                 return None;
             }
@@ -479,6 +537,7 @@ impl<const N: usize> Assembly<N> {
             }
             b.bearing += b.bearing_slope * drho;
             b.friction += b.friction_slope * dw;
+            b.shaft += b.shaft_slope * dw;
         }
         Some(out)
     }
@@ -681,15 +740,11 @@ impl<const N: usize> Plant<N> {
                     };
                     volts[k] = v;
                     let i0 = self.current[k];
-                    // Motoring (current and speed alike) gives the wheel eta of the torque,
-                    // braking asks 1/eta of it (the gearbox loses power in both directions);
-                    // the direction is that of the step's mean current at the speed it starts with.
-                    let w0 = self.wheel_speed[k];
-                    let mean_at_start = (1.0 - phi) * (v - d.back_emf_constant * g * w0) / d.resistance + phi * i0;
-                    let motoring = mean_at_start * w0 >= 0.0;
-                    let eta = if motoring { d.efficiency } else { 1.0 / d.efficiency };
+                    // The gearbox's loss is friction in the implicit step (see `gearbox`).
                     step.powered = true;
-                    step.torque_per_amp = g * d.torque_constant * eta;
+                    step.torque_per_amp = g * d.torque_constant;
+                    step.gear_loss = 1.0 - d.efficiency;
+                    step.gear_speed = GEAR_SLIP_SHARE * eps / d.wheel_radius;
                     // The back-EMF of the step's mean wheel speed (w0 + w)/2: second order.
                     let ke_g = d.back_emf_constant * g;
                     step.alpha = (1.0 - phi) * (v - 0.5 * ke_g * self.wheel_speed[k]) / d.resistance + phi * i0;
@@ -771,7 +826,7 @@ impl<const N: usize> Plant<N> {
                 en.conversion += conversion;
                 let rotor_work = g * d.torque_constant * i_mean * w_mid * h;
                 en.constant_mismatch += rotor_work - conversion;
-                let shaft = s.torque_per_amp * i_mean * w_mid * h;
+                let shaft = b.shaft * w_mid * h;
                 en.shaft_work += shaft;
                 en.gearbox += rotor_work - shaft;
                 self.mean_current[k] = i_mean;
@@ -833,10 +888,17 @@ impl<const N: usize> Plant<N> {
             let dx = at.newton_step();
             // A step small enough that the force laws are straight over it is taken with them
             // linearised: the step's equations then hold exactly (to rounding).
-            if let Some(linear) = at.linearised(&dx) {
+            if let Some(linear) = at.linearised(&dx, true) {
                 return (x.add(&dx, 1.0), linear, evaluations);
             }
+            // The last Newton step is taken with the laws linearised too: it is too small for
+            // their bending to matter, and the step's equations then hold to rounding (the
+            // energy balance with them), where the point before it would leave the residual
+            // gradient, large where a law is stiff (the gearbox's at rest).
             if at.negligible(&dx) {
+                if let Some(linear) = at.linearised(&dx, false) {
+                    return (x.add(&dx, 1.0), linear, evaluations);
+                }
                 break;
             }
             let slope0 = at.directional(&dx);
@@ -886,12 +948,14 @@ impl<const N: usize> Plant<N> {
             let r = p.drives[k].wheel_radius;
             let j = p.drives[k].inertia;
             let (w, rho) = (x.w[k], x.rho[k]);
-            let (ug, uc, friction) = s.potential(w);
+            let (ug, uc, friction, (shaft, shaft_slope)) = s.potential(w);
             let (bg, bc) = s.bearing(rho);
             let (_, cfc) = coulomb(s.coulomb, s.coulomb_speed, w);
             let friction_slope = s.viscous + cfc;
             let raw = s.alpha - s.beta * w;
-            let clamp_margin = if s.powered { s.limit - raw.abs() } else { f64::INFINITY };
+            let clamp_margin = if s.powered { (s.limit - raw.abs()).min(raw.abs()) } else { f64::INFINITY };
+            let gear_scale =
+                if s.powered && s.gear_loss > 0.0 && shaft != 0.0 { w.abs() + s.gear_speed } else { f64::INFINITY };
             let mut a = Matrix2::new(j + h * uc, 0.0, 0.0, h * bc);
             let mut gw = Vector2::new(j * (w - x0.w[k]) + h * ug, h * bg);
             let mut coupling = nalgebra::Matrix3x2::zeros();
@@ -953,10 +1017,13 @@ impl<const N: usize> Plant<N> {
                 contact,
                 bearing: bg,
                 friction,
+                shaft,
+                shaft_slope,
                 k: kstore,
                 bearing_slope: bc,
                 friction_slope,
                 scales: (root, rho.abs() + 1e-3, w.abs() + s.coulomb_speed, clamp_margin),
+                gear_scale,
                 current_slope: s.beta,
                 p: s.p,
                 ud: -s.d * r,

@@ -211,3 +211,136 @@ fn tip_over_is_reported() {
     let r = run(&s, &mut |_| {}).unwrap();
     assert!(!r.summary.tipped && r.summary.wheel_lift_at_s.is_none(), "{:?}", r.summary);
 }
+
+/// Gearbox loss is Coulomb friction in the gear mesh: set-valued at rest, where a wheel whose
+/// motor gives the torque `T` (at the wheel) can pass any torque between `eta T` (the motor
+/// about to drive it) and `T / eta` (the wheel about to drive the motor). The symmetric robot
+/// with voltages `V (1, -1, 1, -a)`, `a = 0.85`: wheels 0 to 2 creep forward through their
+/// tyres and push with the voltage-step closed form at zero speed, `f = eta G k_t V / (R r)`
+/// (DESIGN.md's `V = R f r / (G k_t eta) + k_e G s / r` at `s = 0`, less the back-EMF of the
+/// creep); the body stays put only while the forces stay in the kernel `(1, -1, 1, -1)`, so
+/// wheel 3 must hold `f` although its motor gives only `a T`. Its gear holds it
+/// (`f r / (a T) = eta / a = 1.059`, inside `[1, 1/eta]`): the wheel stays still and its rim
+/// force is steady. (Before the gearbox was part of the implicit friction the plant chose
+/// `eta` or `1/eta` from the sign of the speed at the step's start: wheel 3 dithered about
+/// zero, its force changed by up to 3.9 % from one step to the next and the four forces
+/// differed by 20 %.)
+#[test]
+fn a_wheel_held_by_its_gear_keeps_a_steady_rim_force() {
+    let mut p = default_params().unwrap();
+    for d in &mut p.drives {
+        d.viscous_friction = 0.0;
+        d.coulomb_friction = 0.0;
+    }
+    p.floor.roller_viscous = 0.0;
+    p.floor.roller_coulomb = 0.0;
+    p.com_height = 0.0;
+    // A stiff tyre: wheel 3 stays still only while its contact point moves with the tyre's
+    // creep, so the body drifts at about that speed, which changes the others' back-EMF.
+    p.floor.slip_speed = 1e-5;
+    let d = p.drives[0].clone();
+    let (g, kt, ke, eta, res, r) =
+        (d.gear_ratio, d.torque_constant, d.back_emf_constant, d.efficiency, d.resistance, d.wheel_radius);
+    let (volts, a) = (0.5, 0.85);
+    // Closed form of the pushing wheels: the tyre's regularised Coulomb law at the creep u,
+    // L u / sqrt(u^2 + eps^2) with L = mu m g / 4, equals the motor's torque through the
+    // gear, eta G k_t (V - k_e G u / r) / R, over r (bisection on u).
+    let limit = p.floor.mu * p.mass * omni_core::traction::GRAVITY / 4.0;
+    let eps = p.floor.slip_speed;
+    let excess = |u: f64| limit * u / (u * u + eps * eps).sqrt() - eta * g * kt * (volts - ke * g * u / r) / (res * r);
+    let (mut lo, mut hi) = (0.0, 10.0 * eps);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if excess(mid) > 0.0 { hi = mid } else { lo = mid }
+    }
+    let creep = 0.5 * (lo + hi);
+    let f = eta * g * kt * (volts - ke * g * creep / r) / (res * r);
+    let design = eta * g * kt * volts / (res * r);
+    assert!((f / design - 1.0).abs() < 1e-4, "the creep's back-EMF: {f} N of {design} N");
+    let torque = g * kt * volts / res; // T, N m at the wheel, of wheels 0 to 2 at stall
+    assert!(f * r / (a * torque) > 1.0 && f * r / (a * torque) < 1.0 / eta, "wheel 3's gear can hold it");
+
+    let mut plant = Plant::new(p);
+    let input = Input::Voltages(SVector::from([volts, -volts, volts, -a * volts]));
+    // The regularised gear passes q(w) = eta + (1 - eta) e / (|w| + e) of the motor's torque
+    // at the wheel speed w, e = GEAR_SLIP_SHARE slip_speed / r (the plant's documented law).
+    let e = omni_sim::plant::GEAR_SLIP_SHARE * eps / r;
+    let at_speed = |w: f64| (eta + (1.0 - eta) * e / (w.abs() + e)) * g * kt * (volts - ke * g * w.abs()) / (res * r);
+    let (mut jump, mut physical, mut law, mut spread, mut held, mut body) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut previous = 0.0;
+    for k in 0..1000 {
+        plant.step(&input, &WheelFaults::default(), 1e-3);
+        let forces = plant.contacts.forces;
+        if k >= 500 {
+            jump = jump.max((forces[3] / previous - 1.0).abs());
+            for w in 0..3 {
+                physical = physical.max((forces[w].abs() / f - 1.0).abs());
+                law = law.max((forces[w].abs() / at_speed(plant.wheel_speed[w]) - 1.0).abs());
+            }
+            let (lo, hi) = (forces.abs().min(), forces.abs().max());
+            spread = spread.max(hi / lo - 1.0);
+            held = held.max(plant.wheel_speed[3].abs());
+            body = body.max(plant.velocity.norm()).max(plant.omega.abs() * 0.08);
+        }
+        previous = forces[3];
+    }
+    eprintln!(
+        "held wheel: rim forces {:?} N, wheel speeds {:?} rad/s; over the last 0.5 s: wheel 3's force changes by \
+         {jump:.1e} per step, the four differ by {spread:.1e}; the pushing wheels are {law:.1e} off the law at their \
+         speed, {physical:.1e} off the closed form {f:.4} N (creep {creep:.2e} m/s); body {body:.1e} m/s",
+        plant.contacts.forces.as_slice(),
+        plant.wheel_speed.as_slice()
+    );
+    assert!(jump < 1e-9, "wheel 3's rim force changes by {jump} from one step to the next");
+    assert!(spread < 1e-6, "wheel 3 holds what the others push: the forces differ by {spread}");
+    assert!(law < 1e-6, "the pushing wheels' forces are {law} off q(w) G k_t (V - k_e G w) / (R r)");
+    // The regularisation's share at the pushing wheels' speed (about 2.9e-4 rad/s): 1.5e-3.
+    assert!(physical < 2e-3, "rim forces {physical} off the closed form {f} N");
+    assert!(held < 1e-4, "wheel 3 held: {held} rad/s");
+    assert!(body < 1e-5, "the body stays put, up to the tyres' creep: {body} m/s");
+}
+
+/// The review's probe of the gearbox near stall: the default robot from rest under 100 random
+/// constant voltages (up to 2 V per motor, 0.5 s each). A wheel whose speed passes through
+/// zero changes its rim force once, in one direction (the gear's power reverses: it passes
+/// `eta T` one way and `T / eta` the other); a wheel the others hold near zero keeps a steady
+/// force. What must not happen is a flip: near stall (`|omega| < 0.03` rad/s, `|f| > 0.5` N)
+/// a change of more than 5 % from one step to the next followed by one of more than 5 % back.
+/// (The plant that chose `eta` or `1/eta` from the sign of the speed at the step's start
+/// flipped 822 times in these runs, by up to 16 %.)
+#[test]
+fn near_stall_rim_forces_do_not_flip() {
+    let p = default_params().unwrap();
+    let mut seed = 12345u64;
+    let mut uniform = || {
+        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut flips, mut near_stall, mut largest) = (0usize, 0usize, 0.0f64);
+    for _ in 0..100 {
+        let volts = SVector::<f64, 4>::from_fn(|_, _| 2.0 * uniform());
+        let mut plant = Plant::new(p.clone());
+        let mut force = [0.0f64; 4];
+        let mut change = [0.0f64; 4];
+        for step in 0..500 {
+            let w0 = plant.wheel_speed;
+            plant.step(&Input::Voltages(volts), &WheelFaults::default(), 1e-3);
+            for k in 0..4 {
+                let (f, w) = (plant.contacts.forces[k], plant.wheel_speed[k]);
+                let now = f / force[k] - 1.0;
+                if step > 20 && w.abs() < 0.03 && w0[k].abs() < 0.03 && f.abs() > 0.5 {
+                    near_stall += 1;
+                    if now.abs() > 0.05 && change[k].abs() > 0.05 && now * change[k] < 0.0 {
+                        flips += 1;
+                        largest = largest.max(now.abs());
+                    }
+                }
+                (force[k], change[k]) = (f, now);
+            }
+        }
+    }
+    eprintln!("near stall: {near_stall} wheel steps, {flips} flips (largest {largest:.3})");
+    assert!(near_stall > 1000, "the probe reaches stall: {near_stall} wheel steps");
+    assert_eq!(flips, 0, "rim forces flip near stall (largest {largest})");
+}
