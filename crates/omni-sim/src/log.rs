@@ -75,6 +75,8 @@ pub struct Row<'a> {
     pub slip_threshold: f64,
     /// Newton iterations of the plant's last step.
     pub solver_iterations: f64,
+    /// The robot's pitch about an edge of its support polygon, rad (0: all wheels down).
+    pub pitch: f64,
     /// The motor monitor: its suspect (-1: none), that motor's deficit ratio, and the size
     /// of the acceleration the model misses (m/s^2).
     pub motor_monitor: (f64, f64, f64),
@@ -178,7 +180,7 @@ impl Log {
                 f(&|| format!("{name}_{k}"), *v);
             }
         }
-        let tail: [(&str, f64); 15] = [
+        let tail: [(&str, f64); 16] = [
             ("slip_level", r.slip_level),
             ("slip_flag", b(r.slip_flag)),
             ("slip_wheel", r.slip_wheel),
@@ -191,6 +193,7 @@ impl Log {
             ("bus_current", r.bus_current),
             ("slip_threshold", r.slip_threshold),
             ("solver_iterations", r.solver_iterations),
+            ("pitch", r.pitch),
             ("motor_suspect", r.motor_monitor.0),
             ("motor_deficit", r.motor_monitor.1),
             ("motor_residual", r.motor_monitor.2),

@@ -226,7 +226,26 @@ pub struct Energy {
     pub rollers: f64,
 }
 
-/// A wheel's load reached zero, or the robot tipped over.
+/// The robot standing on one edge of its support polygon, pitched up off its other wheels:
+/// the planar model's one extra degree of freedom, entered when the zero-moment point leaves
+/// the polygon (the inertial moment about that edge beats gravity's). The pitch is a rigid
+/// rotation about the edge under the two moments, exact in the angle; what it neglects is
+/// stated where it is integrated ([`Plant::step`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pitch {
+    /// The edge's two wheels, on which the robot stands while it pitches.
+    pub edge: (usize, usize),
+    /// Pitch angle about the edge, rad (0: every wheel on the floor).
+    pub angle: f64,
+    /// Its rate, rad/s.
+    pub rate: f64,
+    /// The edge's outward unit normal, body frame.
+    normal: Vector2<f64>,
+    /// Distance of the centre of mass's ground point from the edge's line, m.
+    lever: f64,
+}
+
+/// A wheel's load reached zero, the robot started to pitch onto an edge, or it tipped over.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LiftEvent {
     /// When, s.
@@ -272,8 +291,17 @@ pub struct Plant<const N: usize> {
     pub energy: Energy,
     /// The first time a wheel's load reached zero (not counting lifted-wheel faults).
     pub first_lift: Option<LiftEvent>,
-    /// The robot tipped over: its zero-moment point left the support polygon. The planar
-    /// model ends there; the run stops.
+    /// The first time the robot pitched onto an edge of its support polygon (its zero-moment
+    /// point left the polygon); the wheel is the first wheel of the edge's opposite side that
+    /// lifted.
+    pub first_pitch: Option<LiftEvent>,
+    /// The robot pitching on an edge now (`None`: every wheel on the floor).
+    pub pitch: Option<Pitch>,
+    /// The largest pitch angle so far, rad.
+    pub max_pitch: f64,
+    /// The robot tipped over: while it pitched, its centre of mass passed over the edge,
+    /// after which gravity tips it further. The planar model ends there; the run stops. The
+    /// wheel is the edge's first.
     pub tipped: Option<LiftEvent>,
     /// Gradient evaluations of the last step's solve (1 when the guess was already right).
     pub iterations: usize,
@@ -584,6 +612,9 @@ impl<const N: usize> Plant<N> {
             },
             energy: Energy::default(),
             first_lift: None,
+            first_pitch: None,
+            pitch: None,
+            max_pitch: 0.0,
             tipped: None,
             iterations: 0,
             load_model,
@@ -642,8 +673,8 @@ impl<const N: usize> Plant<N> {
         floor.patches.iter().rev().find(inside).map_or(floor.mu, |p| p.mu)
     }
 
-    /// Normal loads for the last acceleration, and whether the robot tipped (its zero-moment
-    /// point outside the polygon of the wheels on the floor).
+    /// Normal loads for the last acceleration, and whether its zero-moment point lies outside
+    /// the polygon of the wheels on the floor (the robot starts to pitch).
     fn normal_loads(&self, on_floor: &[bool; N]) -> (SVector<f64, N>, bool) {
         let p = &self.params;
         let a = &self.acceleration;
@@ -660,7 +691,7 @@ impl<const N: usize> Plant<N> {
         }
         let loads =
             normal_loads_with(&p.layout, p.mass, p.com_height, a, on_floor).unwrap_or_else(|_| SVector::zeros());
-        // Tipped: the zero-moment point (where the floor's total force must act) lies outside
+        // Outside: the zero-moment point (where the floor's total force must act) lies outside
         // every triangle of wheels on the floor.
         let zmp = Vector2::new(-p.com_height * a.ax / GRAVITY, -p.com_height * a.ay / GRAVITY);
         let pts: Vec<Vector2<f64>> =
@@ -682,16 +713,31 @@ impl<const N: usize> Plant<N> {
     /// Advances by `h` s.
     pub fn step(&mut self, input: &Input<N>, faults: &WheelFaults<N>, h: f64) {
         let p = &self.params;
-        let on_floor = faults.lifted.map(|l| !l);
-        let (loads, tipped) = self.normal_loads(&on_floor);
-        if tipped && self.tipped.is_none() {
-            let wheel = (0..N).find(|&k| on_floor[k] && loads[k] <= 0.0).unwrap_or(0);
-            self.tipped = Some(LiftEvent { time: self.time, wheel });
+        let mut on_floor = faults.lifted.map(|l| !l);
+        let (mut loads, outside) = match self.pitch {
+            Some(_) => (SVector::zeros(), false),
+            None => self.normal_loads(&on_floor),
+        };
+        if outside && self.pitch.is_none() {
+            self.pitch = self.pitch_edge(&on_floor);
+            if let (Some(pitch), None) = (self.pitch, self.first_pitch) {
+                let wheel = (0..N)
+                    .find(|&k| on_floor[k] && k != pitch.edge.0 && k != pitch.edge.1 && loads[k] <= 0.0)
+                    .or((0..N).find(|&k| on_floor[k] && k != pitch.edge.0 && k != pitch.edge.1))
+                    .unwrap_or(pitch.edge.0);
+                self.first_pitch = Some(LiftEvent { time: self.time, wheel });
+            }
         }
         if self.first_lift.is_none()
             && let Some(k) = (0..N).find(|&k| on_floor[k] && loads[k] <= 0.0)
         {
             self.first_lift = Some(LiftEvent { time: self.time, wheel: k });
+        }
+        if let Some(pitch) = self.pitch {
+            for (k, on) in on_floor.iter_mut().enumerate() {
+                *on &= k == pitch.edge.0 || k == pitch.edge.1;
+            }
+            loads = self.edge_loads(&pitch);
         }
         let eps = p.floor.slip_speed;
         // The wheels' directions in the world at the step's middle (heading advanced by half
@@ -867,6 +913,93 @@ impl<const N: usize> Plant<N> {
             Acceleration::new(ch * a_world.x + sh * a_world.y, -sh * a_world.x + ch * a_world.y, omega_dot);
         self.time += h;
         self.contacts = contacts;
+        self.advance_pitch(h);
+    }
+
+    /// The edge of the support polygon (of the wheels on the floor) that the zero-moment point
+    /// is furthest beyond, as the edge to pitch on: the one whose inertial moment beats
+    /// gravity's by the most. `None` with fewer than three wheels on the floor.
+    fn pitch_edge(&self, on_floor: &[bool; N]) -> Option<Pitch> {
+        let p = &self.params;
+        let a = Vector2::new(self.acceleration.ax, self.acceleration.ay);
+        let wheels = p.layout.wheels();
+        let on: Vec<usize> = (0..N).filter(|&k| on_floor[k]).collect();
+        let mut best: Option<(f64, Pitch)> = None;
+        for (u, &i) in on.iter().enumerate() {
+            for &j in &on[u + 1..] {
+                let (pi, pj) = (wheels[i].position, wheels[j].position);
+                let t = pj - pi;
+                if t.norm() <= 0.0 {
+                    continue;
+                }
+                let mut normal = Vector2::new(t.y, -t.x) / t.norm();
+                if pi.dot(&normal) < 0.0 {
+                    normal = -normal;
+                }
+                // A hull edge: every other wheel on the floor on the centre's side of it.
+                if on.iter().any(|&k| (wheels[k].position - pi).dot(&normal) > 1e-12) {
+                    continue;
+                }
+                let lever = pi.dot(&normal);
+                // The moment at zero pitch per unit mass: inertial outward push at the centre
+                // of mass's height, less gravity's at its lever.
+                let excess = -a.dot(&normal) * p.com_height - GRAVITY * lever;
+                if best.is_none_or(|(e, _)| excess > e) {
+                    best = Some((excess, Pitch { edge: (i, j), angle: 0.0, rate: 0.0, normal, lever }));
+                }
+            }
+        }
+        best.map(|(_, pitch)| pitch)
+    }
+
+    /// The edge's two wheels carry the weight while the robot pitches on it, shared by where
+    /// the zero-moment point falls along the edge (the moment balance about the edge's normal).
+    fn edge_loads(&self, pitch: &Pitch) -> SVector<f64, N> {
+        let p = &self.params;
+        let a = &self.acceleration;
+        let zmp = Vector2::new(-p.com_height * a.ax / GRAVITY, -p.com_height * a.ay / GRAVITY);
+        let wheels = p.layout.wheels();
+        let (pi, pj) = (wheels[pitch.edge.0].position, wheels[pitch.edge.1].position);
+        let t = pj - pi;
+        let share = ((zmp - pi).dot(&t) / t.norm_squared()).clamp(0.0, 1.0);
+        let mut loads = SVector::zeros();
+        loads[pitch.edge.0] = p.mass * GRAVITY * (1.0 - share);
+        loads[pitch.edge.1] = p.mass * GRAVITY * share;
+        loads
+    }
+
+    /// One step of the pitch about its edge, semi-implicit Euler on
+    /// `I_e theta'' = m a_out (h cos theta + l sin theta) - m g (l cos theta - h sin theta)`:
+    /// `a_out = -a . n` the inertial push toward the edge's outside (`a` the plane's
+    /// acceleration, `n` the edge's outward normal: accelerating forward pitches the robot
+    /// back onto its rear edge), `h` the centre of mass's height, `l` its lever inside the edge, `I_e` the
+    /// body's pitch inertia about the edge (that of a flat disc, half its yaw inertia, plus
+    /// `m (l^2 + h^2)`). The plane's motion stays planar: the centre of mass's own horizontal
+    /// motion from the pitch, the vertical share of the loads and the wheels' inertia in pitch
+    /// are neglected (they are second order in the angle's rate). The robot lands when the
+    /// angle returns to zero (a plastic impact: the pitch's energy is lost, outside the planar
+    /// energy balance), and has tipped over when its centre of mass passes over the edge,
+    /// `tan theta = l / h`.
+    fn advance_pitch(&mut self, h: f64) {
+        let Some(mut pitch) = self.pitch else { return };
+        let p = &self.params;
+        let a = Vector2::new(self.acceleration.ax, self.acceleration.ay);
+        let out = -a.dot(&pitch.normal);
+        let (height, lever) = (p.com_height, pitch.lever);
+        let (s, c) = pitch.angle.sin_cos();
+        let moment = p.mass * out * (height * c + lever * s) - p.mass * GRAVITY * (lever * c - height * s);
+        let inertia = 0.5 * p.inertia + p.mass * (lever * lever + height * height);
+        pitch.rate += h * moment / inertia;
+        pitch.angle += h * pitch.rate;
+        if pitch.angle <= 0.0 {
+            self.pitch = None;
+            return;
+        }
+        self.max_pitch = self.max_pitch.max(pitch.angle);
+        if self.tipped.is_none() && pitch.angle >= lever.atan2(height) {
+            self.tipped = Some(LiftEvent { time: self.time, wheel: pitch.edge.0 });
+        }
+        self.pitch = Some(pitch);
     }
 
     /// Newton's method on the step's convex objective, with a line search on its directional

@@ -204,6 +204,7 @@ impl Recorder {
             bus_current: plant.bus_current,
             slip_threshold: self.threshold,
             solver_iterations: plant.iterations as f64,
+            pitch: plant.pitch.map_or(0.0, |p| p.angle),
             motor_monitor: out.status.motor.map_or((-1.0, f64::NAN, f64::NAN), |m| {
                 let (k, d) = m.suspect.map_or((-1.0, f64::NAN), |(k, d)| (k as f64, d));
                 (k, d, m.residual.norm())

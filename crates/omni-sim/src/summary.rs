@@ -59,13 +59,21 @@ pub struct Summary {
     pub peak_force_over_limit: f64,
     /// Whether the robot was still omnidirectional at the end.
     pub omnidirectional: bool,
-    /// The robot tipped over (its zero-moment point left the wheels' support polygon): the
-    /// planar model ends there, and so does the run.
+    /// The robot tipped over: it pitched onto an edge of its support polygon and its centre
+    /// of mass passed over that edge. The planar model ends there, and so does the run.
     pub tipped: bool,
-    /// When it tipped, s.
+    /// When it tipped over, s.
     pub tipped_at_s: Option<f64>,
-    /// The wheel whose load reached zero as it tipped.
+    /// The first wheel of the edge it tipped over.
     pub tipped_wheel: Option<usize>,
+    /// The first time the robot pitched onto an edge of its support polygon (its zero-moment
+    /// point left the polygon and the wheels of the other side left the floor), s. The run
+    /// goes on: the robot stands on that edge until it lands again or tips over.
+    pub pitch_at_s: Option<f64>,
+    /// The first wheel that left the floor then.
+    pub pitch_wheel: Option<usize>,
+    /// The largest pitch angle, deg (0: every wheel stayed on the floor).
+    pub max_pitch_deg: f64,
     /// The first time a wheel's load reached zero (it lifted), s; lifted-wheel faults excluded.
     pub wheel_lift_at_s: Option<f64>,
     /// That wheel.
@@ -209,6 +217,9 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         tipped: plant.tipped.is_some(),
         tipped_at_s: plant.tipped.map(|e| e.time),
         tipped_wheel: plant.tipped.map(|e| e.wheel),
+        pitch_at_s: plant.first_pitch.map(|e| e.time),
+        pitch_wheel: plant.first_pitch.map(|e| e.wheel),
+        max_pitch_deg: plant.max_pitch.to_degrees(),
         wheel_lift_at_s: plant.first_lift.map(|e| e.time),
         wheel_lift_wheel: plant.first_lift.map(|e| e.wheel),
         motor_failure_detected_after_ms,
@@ -273,9 +284,18 @@ impl Summary {
             ("peak force / traction limit".into(), format!("{:.2}", self.peak_force_over_limit)),
             ("drive".into(), if self.omnidirectional { "omnidirectional".into() } else { "degraded".into() }),
             (
+                "pitched onto an edge".into(),
+                match (self.pitch_at_s, self.pitch_wheel) {
+                    (Some(t), Some(k)) => {
+                        format!("at {t:.3} s (wheel {k} left the floor), largest pitch {:.1} deg", self.max_pitch_deg)
+                    }
+                    _ => "never".into(),
+                },
+            ),
+            (
                 "tipped over".into(),
                 match (self.tipped_at_s, self.tipped_wheel) {
-                    (Some(t), Some(k)) => format!("yes, at {t:.3} s (wheel {k} lifted); the run stops there"),
+                    (Some(t), Some(k)) => format!("yes, at {t:.3} s over wheel {k}'s edge; the run stops there"),
                     _ => "no".into(),
                 },
             ),

@@ -178,12 +178,13 @@ fn slip_in_the_kernel_pattern_decays() {
     assert!(largest_speed < 1e-6, "the body moved: {largest_speed} m/s");
 }
 
-/// The robot tips when its zero-moment point leaves the wheels' polygon: with the centre of
-/// mass 12 cm high and the front wheels 4 cm ahead of the centre, above g 0.04 / 0.12 = 3.3
-/// m/s^2 forward; the summary says when and which wheel lifted, the run stops there, and the
-/// log holds every wheel's load.
+/// The robot pitches onto an edge of its support polygon when its zero-moment point leaves
+/// it, and keeps running on that edge. With the centre of mass 12 cm high and the rear wheels
+/// 4 cm behind the centre, above g 0.04 / 0.12 = 3.3 m/s^2 forward the front wheels leave the
+/// floor; with their drive gone the robot accelerates less and sets down again, so it hops at
+/// the limit and finishes its run (it used to be called "tipped" and stopped there).
 #[test]
-fn tip_over_is_reported() {
+fn a_robot_that_lifts_its_front_wheels_keeps_running() {
     let mut s = Scenario::default();
     s.robot.com_height = 0.12;
     s.controller.max_acceleration = 6.0;
@@ -194,22 +195,48 @@ fn tip_over_is_reported() {
     s.sim.duration = 1.0;
     let r = run(&s, &mut |_| {}).unwrap();
     let m = &r.summary;
-    assert!(m.tipped, "{m:?}");
-    let t = m.tipped_at_s.unwrap();
-    assert!(t < 0.2 && m.duration_s < 0.25, "tipped at {t} s, the run ended at {} s", m.duration_s);
-    assert!(matches!(m.tipped_wheel, Some(0 | 1)), "a front wheel lifts: {:?}", m.tipped_wheel);
+    let t = m.pitch_at_s.expect("it pitched");
+    assert!(t < 0.2, "pitched at {t} s");
+    assert!(matches!(m.pitch_wheel, Some(0 | 1)), "a front wheel lifts: {:?}", m.pitch_wheel);
+    assert!(m.wheel_lift_at_s.is_some_and(|l| l <= t), "{m:?}");
+    assert!(!m.tipped && m.duration_s > 0.999, "it runs to the end: {m:?}");
+    assert!(m.max_pitch_deg > 0.0 && m.max_pitch_deg < 1.0, "it hops: {} deg", m.max_pitch_deg);
+    let vx = r.log.column("vx").unwrap();
+    assert!(*vx.last().unwrap() > 1.95, "it reaches its speed: {:?}", vx.last());
     for k in 0..4 {
         assert!(r.log.column(&format!("load_{k}")).is_some());
     }
-    // At that moment the acceleration had passed the tipping limit.
-    let (time, vx) = (r.log.column("t").unwrap(), r.log.column("vx").unwrap());
-    let n = time.len();
-    let a = vx[n - 1] / time[n - 1];
-    assert!(a > 9.80665 * 0.04 / 0.12 * 0.9, "acceleration {a} m/s^2 when it tipped");
-    // The same robot at the default height does not tip.
+    // Set down, the front wheels carry their share again.
+    let load0 = r.log.column("load_0").unwrap();
+    assert!(*load0.last().unwrap() > 5.0, "front load at the end {:?}", load0.last());
+    // The same robot at the default height keeps every wheel down.
     s.robot.com_height = 0.04;
     let r = run(&s, &mut |_| {}).unwrap();
-    assert!(!r.summary.tipped && r.summary.wheel_lift_at_s.is_none(), "{:?}", r.summary);
+    assert!(r.summary.pitch_at_s.is_none() && r.summary.wheel_lift_at_s.is_none(), "{:?}", r.summary);
+}
+
+/// A robot tips over when, pitched on its edge, its centre of mass passes over that edge: at
+/// the angle atan(lever / height), a closed form of the geometry (lever 4 cm, height 20 cm:
+/// 11.31 deg). The run stops there.
+#[test]
+fn a_top_heavy_robot_tips_over_at_the_closed_form_angle() {
+    let mut s = Scenario::default();
+    s.robot.com_height = 0.2;
+    s.controller.max_acceleration = 8.0;
+    s.controller.mu = 1.2;
+    s.floor.mu = 1.2;
+    s.command.segments =
+        vec![SegmentSpec { duration: 1.0, vx: 3.0, vy: 0.0, omega: 0.0, frame: omni_core::Frame::Body }];
+    s.sim.duration = 1.0;
+    let r = run(&s, &mut |_| {}).unwrap();
+    let m = &r.summary;
+    let layout = omni_sim::model::build_layout::<4>(&s.robot.layout).unwrap();
+    let rear = layout.wheels()[m.tipped_wheel.expect("it tipped over")].position;
+    assert!(rear.x < 0.0, "it tips backwards, over a rear wheel: {rear:?}");
+    let angle = (-rear.x).atan2(0.2).to_degrees();
+    let t = m.tipped_at_s.unwrap();
+    assert!(m.pitch_at_s.unwrap() < t && (m.duration_s - t).abs() < 2e-3, "{m:?}");
+    assert!((m.max_pitch_deg - angle).abs() < 0.2, "tipped at {} deg, closed form {angle} deg", m.max_pitch_deg);
 }
 
 /// Gearbox loss is Coulomb friction in the gear mesh: set-valued at rest, where a wheel whose

@@ -253,7 +253,9 @@ class SimResult:
             f"slip {s.get('slip_detected', '?')}/{s.get('slip_events', '?')} detected",
         ]
         if s.get("tipped"):
-            parts.append(f"tipped at {num('tipped_at_s')} s")
+            parts.append(f"tipped over at {num('tipped_at_s')} s")
+        elif s.get("pitch_at_s") is not None:
+            parts.append(f"pitched {num('max_pitch_deg')} deg at {num('pitch_at_s')} s")
         parts.append(f"{rows} rows")
         return ", ".join(parts)
 
