@@ -148,6 +148,11 @@ pub struct PoseFix<T> {
 
 /// What one tick's update was given (kept for the replay after a late fix).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(serialize = "T: Real + serde::Serialize", deserialize = "T: Real + serde::Deserialize<'de>"))
+)]
 struct Tick<T: Real, const N: usize> {
     dt: T,
     /// The wheel speeds (NaN for a wheel left out) and their slip residual; `None` when no
@@ -172,6 +177,32 @@ pub struct Estimate<T> {
     pub pose_covariance: SMatrix<T, 3, 3>,
     /// True while the robot was judged to slide as a whole this tick.
     pub sliding: bool,
+}
+
+/// What a [`PoseEstimator`] holds beyond its layout and configuration: the state (pose,
+/// twist, gyro bias), its covariance, the heading's unit vector and the history of ticks for
+/// late fixes. From [`PoseEstimator::snapshot`], for [`PoseEstimator::restore`]; with the
+/// `serde` feature it serialises (a validated restore: a snapshot read back is checked there).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(serialize = "T: Real + serde::Serialize", deserialize = "T: Real + serde::Deserialize<'de>"))
+)]
+pub struct EstimatorSnapshot<T: Real, const N: usize, const H: usize> {
+    x: State<T>,
+    p: Cov<T>,
+    heading: Heading<T>,
+    #[cfg_attr(
+        feature = "serde",
+        serde(
+            serialize_with = "crate::serde_impls::serialize_array",
+            deserialize_with = "crate::serde_impls::deserialize_array"
+        )
+    )]
+    history: [Option<Tick<T, N>>; H],
+    newest: usize,
+    sliding: bool,
 }
 
 /// The pose estimator of an `N`-wheel robot, with a history of `H` ticks for late fixes
@@ -248,6 +279,58 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             newest: 0,
             sliding: false,
         })
+    }
+
+    /// What the estimator has learnt, to store it and [`Self::restore`] it later (omnidrive's
+    /// pickle): its size is fixed by `N` and `H`, whatever the estimator has seen.
+    pub fn snapshot(&self) -> EstimatorSnapshot<T, N, H> {
+        EstimatorSnapshot {
+            x: self.x,
+            p: self.p,
+            heading: self.heading,
+            history: self.history,
+            newest: self.newest,
+            sliding: self.sliding,
+        }
+    }
+
+    /// Takes up a [`Self::snapshot`] taken of an estimator of the same layout and
+    /// configuration (this one's are kept: the layout's numbers are not in a snapshot).
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming the part of a snapshot that holds a NaN or an infinity
+    /// where none can be (`"snapshot.state"`, `"snapshot.covariance"`, `"snapshot.heading"`,
+    /// `"snapshot.history"`), [`Error::OutOfRange`] for a heading that is not a unit vector
+    /// or a history index beyond `H`. The estimator is unchanged then.
+    pub fn restore(&mut self, snapshot: &EstimatorSnapshot<T, N, H>) -> Result<(), Error> {
+        let s = snapshot;
+        let all_finite = |v: &[T]| v.iter().all(|x| x.is_finite());
+        let check = |ok: bool, what| if ok { Ok(()) } else { Err(Error::NonFinite { what, wheel: None }) };
+        check(all_finite(s.x.as_slice()), "snapshot.state")?;
+        check(all_finite(s.p.as_slice()), "snapshot.covariance")?;
+        let (c, sn) = (s.heading.cos(), s.heading.sin());
+        check(s.heading.angle().is_finite() && c.is_finite() && sn.is_finite(), "snapshot.heading")?;
+        in_range(c * c + sn * sn, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
+        if s.newest >= H.max(1) {
+            return Err(Error::OutOfRange { what: "snapshot.newest", wheel: None, min: 0.0, max: (H.max(1) - 1) as f64 });
+        }
+        // Wheel speeds may be NaN (a wheel left out that tick), nothing else may.
+        let tick_ok = |t: &Tick<T, N>| {
+            t.dt.is_finite()
+                && t.dt > T::zero()
+                && t.wheels.is_none_or(|(m, r)| m.iter().chain(r.iter()).all(|x| x.is_finite() || x.partial_cmp(x).is_none()))
+                && t.gyro.is_none_or(|g| g.is_finite())
+                && all_finite(t.state.as_slice())
+                && all_finite(t.covariance.as_slice())
+        };
+        check(s.history.iter().flatten().all(tick_ok), "snapshot.history")?;
+        self.x = s.x;
+        self.p = s.p;
+        self.heading = s.heading;
+        self.history = s.history;
+        self.newest = s.newest;
+        self.sliding = s.sliding;
+        Ok(())
     }
 
     /// The current estimate.

@@ -91,7 +91,7 @@ pub use controller::{
 };
 pub use dynamics::Robot;
 pub use error::Error;
-pub use estimation::{EstimatorConfig, PoseEstimator, PoseFix};
+pub use estimation::{EstimatorConfig, EstimatorSnapshot, PoseEstimator, PoseFix};
 pub use firmware::Firmware;
 pub use layout::Layout;
 pub use limits::{MotionLimits, Priority, TwistLimiter};

@@ -90,6 +90,7 @@ pub fn se2_displacement<T: Real>(twist: &Twist<T>, dt: T) -> (T, T, T) {
 /// A heading as its angle (rad, wrapped to `(-pi, pi]`) and its unit vector
 /// `(cos, sin)`, turned without trigonometry (see the module documentation).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Heading<T> {
     angle: T,
     cos: T,

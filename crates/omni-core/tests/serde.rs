@@ -269,3 +269,53 @@ fn a_non_finite_jerk_limit_is_not_serialised() {
     let back: ControllerConfig<f64, 4> = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
     assert_eq!(back.limits.max_jerk, None);
 }
+
+/// A pose estimator's snapshot (state, covariance, heading, the history for late fixes)
+/// survives postcard bit for bit: restored into a fresh estimator of the same layout it is
+/// the same estimator, and both go on alike, a late fix included (which replays the stored
+/// history). A snapshot with a NaN in its state is refused and changes nothing.
+#[test]
+fn a_pose_estimator_snapshot_restores_the_same_estimator() {
+    use omni_core::estimation::{EstimatorSnapshot, PoseEstimator};
+    let robot = small_size_robot::<f64>().unwrap();
+    let layout = robot.layout();
+    let cfg = EstimatorConfig::<f64>::default();
+    let fresh = || PoseEstimator::<f64, 4, 64>::new(layout, cfg, Pose { x: 0.1, y: -0.2, heading: 0.3 }, 0.01, 0.02).unwrap();
+    let mut est = fresh();
+    let speeds = SVector::<f64, 4>::new(0.3, -0.25, -0.3, 0.28);
+    let residual = layout.slip_residual(&speeds);
+    for k in 0..100 {
+        let m = if k == 40 { SVector::from([0.3, f64::NAN, -0.3, 0.28]) } else { speeds };
+        est.update(&m, &residual, (k % 3 != 0).then_some(0.4), 0.001);
+        if k == 70 {
+            assert!(est.fuse_pose(&PoseFix { pose: Pose { x: 0.12, y: -0.19, heading: 0.31 }, age: 0.02, position_std: 0.002, heading_std: 0.01 }));
+        }
+    }
+    let bytes = postcard::to_allocvec(&est.snapshot()).unwrap();
+    let snapshot: EstimatorSnapshot<f64, 4, 64> = postcard::from_bytes(&bytes).unwrap();
+    // Bit for bit (`==` is false for the NaN that the dropped wheel left in the history).
+    let bits = |e: &PoseEstimator<f64, 4, 64>| postcard::to_allocvec(&e.snapshot()).unwrap();
+    let mut twin = fresh();
+    assert_ne!(bits(&twin), bits(&est));
+    twin.restore(&snapshot).unwrap();
+    assert_eq!(bits(&twin), bits(&est));
+    let late = PoseFix { pose: Pose { x: 0.13, y: -0.18, heading: 0.32 }, age: 0.03, position_std: 0.002, heading_std: 0.01 };
+    for e in [&mut est, &mut twin] {
+        e.update(&speeds, &residual, Some(0.4), 0.001);
+        assert!(e.fuse_pose(&late));
+    }
+    assert_eq!(bits(&twin), bits(&est));
+    assert_eq!(twin.estimate(), est.estimate());
+    // The first state coordinate (x) made NaN in the bytes: refused, nothing changed.
+    let x = est.snapshot();
+    let bytes = postcard::to_allocvec(&x).unwrap();
+    let pattern = est.estimate().pose.x.to_le_bytes();
+    let at = bytes.windows(8).position(|w| w == pattern).expect("x is in the bytes");
+    let mut bad = bytes.clone();
+    bad[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    let bad: EstimatorSnapshot<f64, 4, 64> = postcard::from_bytes(&bad).unwrap();
+    let before = bits(&twin);
+    let err = twin.restore(&bad).unwrap_err();
+    assert!(format!("{err}").contains("snapshot.state"), "{err}");
+    assert_eq!(bits(&twin), before);
+}

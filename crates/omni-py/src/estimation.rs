@@ -16,7 +16,7 @@ use std::sync::{Mutex, MutexGuard};
 use nalgebra::SVector;
 use numpy::{IntoPyArray, PyArray1, PyArray3, PyArrayMethods};
 use omni_core::Layout;
-use omni_core::estimation::{Estimate, EstimatorConfig, PoseEstimator, PoseFix};
+use omni_core::estimation::{Estimate, EstimatorConfig, EstimatorSnapshot, PoseEstimator, PoseFix};
 use omni_core::odometry::Pose;
 use omni_sim::log::Log;
 use pyo3::prelude::*;
@@ -44,6 +44,10 @@ trait DynEstimator: Send {
     /// Whether `other` is in exactly the same state.
     fn same(&self, other: &dyn DynEstimator) -> bool;
     fn as_any(&self) -> &dyn std::any::Any;
+    /// omni-core's snapshot of the estimator, in postcard (bit-exact floats, NaN included).
+    fn snapshot(&self) -> Result<Vec<u8>>;
+    /// Takes up a [`Self::snapshot`]'s bytes (validated by omni-core).
+    fn restore(&mut self, bytes: &[u8]) -> Result<()>;
 }
 
 #[derive(Clone)]
@@ -78,18 +82,25 @@ impl<const N: usize> DynEstimator for Est<N> {
     fn as_any(&self) -> &dyn std::any::Any {
         self
     }
+    fn snapshot(&self) -> Result<Vec<u8>> {
+        postcard::to_stdvec(&self.inner.snapshot())
+            .map_err(|e| Error::Internal(format!("the estimator's snapshot does not serialise: {e}")))
+    }
+    fn restore(&mut self, bytes: &[u8]) -> Result<()> {
+        let corrupt = |e: &dyn std::fmt::Display| {
+            Error::Controller(format!("cannot restore the estimator: its pickled state is corrupt ({e})"))
+        };
+        let snapshot: EstimatorSnapshot<f64, N, HISTORY> = postcard::from_bytes(bytes).map_err(|e| corrupt(&e))?;
+        self.inner.restore(&snapshot).map_err(|e| corrupt(&e))
+    }
 }
 
-const UPDATE: f64 = 1.0;
-const FUSE: f64 = 2.0;
-
-/// An estimator and the inputs it was given since it was made, which unpickling replays
-/// (the estimator is deterministic, so the copy's state is identical bit for bit): per
-/// update `8 (n + 4)` bytes, per applied fix 56.
+/// The estimator, behind the mutex. A pickle holds its layout, configuration and omni-core's
+/// snapshot of what it has learnt (state, covariance, the history for late fixes): a fixed
+/// size, whatever it has seen (it used to record and replay every input, 8 (n + 4) bytes per
+/// update, kept in memory for as long as the estimator lived).
 struct Record {
     est: Box<dyn DynEstimator>,
-    /// UPDATE, dt, has gyro, gyro, the n speeds; FUSE, x, y, heading, age, position_std, heading_std.
-    events: Vec<f64>,
 }
 
 impl Record {
@@ -108,49 +119,20 @@ impl Record {
                 crate::arrays::short(dt)
             )));
         }
-        self.events.extend([UPDATE, dt, f64::from(u8::from(gyro.is_some())), gyro.unwrap_or(0.0)]);
-        self.events.extend_from_slice(m);
         Ok(())
     }
 
     fn fuse(&mut self, fix: &PoseFix<f64>) -> bool {
-        let applied = self.est.fuse(fix);
-        if applied {
-            let p = &fix.pose;
-            self.events.extend([FUSE, p.x, p.y, p.heading, fix.age, fix.position_std, fix.heading_std]);
-        }
-        applied
+        self.est.fuse(fix)
     }
 
     /// A copy to go back to if a call fails half-way.
-    fn backup(&self) -> (Box<dyn DynEstimator>, usize) {
-        (self.est.clone_box(), self.events.len())
+    fn backup(&self) -> Box<dyn DynEstimator> {
+        self.est.clone_box()
     }
 
-    fn restore(&mut self, (est, events): (Box<dyn DynEstimator>, usize)) {
+    fn restore(&mut self, est: Box<dyn DynEstimator>) {
         self.est = est;
-        self.events.truncate(events);
-    }
-
-    /// Replays `events` into the fresh estimator `est`.
-    fn replay(est: Box<dyn DynEstimator>, events: &[f64]) -> Result<Self> {
-        let n = est.n();
-        let mut r = Record { est, events: Vec::with_capacity(events.len()) };
-        let corrupt = || Error::Controller("cannot restore the estimator: its record is corrupt".into());
-        let mut rest = events;
-        while let Some((&tag, tail)) = rest.split_first() {
-            if tag == UPDATE && tail.len() >= 3 + n {
-                let gyro = (tail[1] > 0.5).then_some(tail[2]);
-                r.update(&tail[3..3 + n], gyro, tail[0], None)?;
-                rest = &tail[3 + n..];
-            } else if tag == FUSE && tail.len() >= 6 {
-                fix_of([tail[0], tail[1], tail[2], tail[3], tail[4], tail[5]], "").map(|f| r.fuse(&f))?;
-                rest = &tail[6..];
-            } else {
-                return Err(corrupt());
-            }
-        }
-        Ok(r)
     }
 }
 
@@ -311,12 +293,20 @@ impl PyPoseEstimator {
             .map_err(|_| Error::Internal("the estimator's state was lost in an earlier internal error".into()))
     }
 
-    fn make(layout: &Bound<'_, PyLayout>, cfg: EstimatorConfig<f64>, start: [f64; 5], events: &[f64]) -> Result<Self> {
+    fn make(
+        layout: &Bound<'_, PyLayout>,
+        cfg: EstimatorConfig<f64>,
+        start: [f64; 5],
+        snapshot: Option<&[u8]>,
+    ) -> Result<Self> {
         let [x, y, heading, ps, hs] = start;
-        let est = estimator_for(layout.get(), cfg, Pose { x, y, heading }, ps, hs)?;
+        let mut est = estimator_for(layout.get(), cfg, Pose { x, y, heading }, ps, hs)?;
+        if let Some(bytes) = snapshot {
+            est.restore(bytes)?;
+        }
         let n = est.n();
         Ok(Self {
-            state: Mutex::new(Record::replay(est, events)?),
+            state: Mutex::new(Record { est }),
             config: cfg,
             n,
             layout: layout.clone().unbind(),
@@ -325,17 +315,15 @@ impl PyPoseEstimator {
     }
 }
 
-/// Rebuilds a pickled estimator by replaying its record.
+/// Rebuilds a pickled estimator from its layout, settings and snapshot.
 #[pyfunction]
 pub fn _restore_pose_estimator(
     layout: &Bound<'_, PyLayout>,
     settings: &Bound<'_, PyDict>,
     start: [f64; 5],
-    events: &[u8],
+    snapshot: &[u8],
 ) -> PyResult<PyPoseEstimator> {
-    Ok(guard(|| {
-        PyPoseEstimator::make(layout, config(Some(settings))?, start, &crate::arrays::floats_of_bytes(events))
-    })?)
+    Ok(guard(|| PyPoseEstimator::make(layout, config(Some(settings))?, start, Some(snapshot)))?)
 }
 
 type RunOut<'py> =
@@ -367,7 +355,7 @@ impl PyPoseEstimator {
             let [x, y, heading] = angles::pose(py, pose, heading_deg)?.unwrap_or([0.0; 3]);
             let ps = position_std.map(|p| nonnegative(p, "position_std", false)).transpose()?.unwrap_or(1e-3);
             let hs = heading_std_of(py, heading_std, heading_std_deg, false)?.unwrap_or(1e-3);
-            Self::make(layout, cfg, [x, y, heading, ps, hs], &[])
+            Self::make(layout, cfg, [x, y, heading, ps, hs], None)
         })?)
     }
 
@@ -643,7 +631,7 @@ impl PyPoseEstimator {
     ) -> crate::errors::Reduce<'py, (Py<PyLayout>, Bound<'py, PyDict>, [f64; 5], Bound<'py, pyo3::types::PyBytes>)>
     {
         // Copied out under the lock, which is released before the import runs Python code.
-        let bytes = crate::arrays::bytes_of_floats(&self.lock()?.events);
+        let bytes = self.lock()?.est.snapshot()?;
         Ok((
             py.import("omnidrive._core")?.getattr("_restore_pose_estimator")?,
             (
@@ -658,7 +646,7 @@ impl PyPoseEstimator {
     fn __copy__(&self, py: Python<'_>) -> PyResult<Self> {
         let s = self.lock()?;
         Ok(Self {
-            state: Mutex::new(Record { est: s.est.clone_box(), events: s.events.clone() }),
+            state: Mutex::new(Record { est: s.est.clone_box() }),
             config: self.config,
             n: self.n,
             layout: self.layout.clone_ref(py),

@@ -72,6 +72,29 @@ def test_pose_estimator_pickles_and_copies_with_its_state(clone) -> None:  # typ
     assert od.PoseEstimator(LAYOUT) != est and od.PoseEstimator(LAYOUT) == od.PoseEstimator(LAYOUT)
 
 
+def test_a_pickled_estimator_has_a_fixed_size_whatever_it_has_seen() -> None:
+    # The pickle holds the estimator's state and its history for late fixes (512 ticks), not
+    # a record of every input: once the history is full, 20x the ticks pickle to the same size
+    # (273 kB; the record of inputs was 38 kB after 600 ticks and 768 kB after 12,000).
+    sizes = []
+    for ticks in (600, 12000):
+        est = od.PoseEstimator(LAYOUT)
+        est.run(0.001 * np.arange(1, ticks + 1), np.tile(FORWARD, (ticks, 1)), np.full(ticks, 0.5))
+        twin = pickle.loads(pickle.dumps(est))
+        assert twin == est
+        sizes.append(len(pickle.dumps(est)))
+    # Equal but for the varint of the history's newest index (88 and 224 here).
+    assert abs(sizes[0] - sizes[1]) <= 2, sizes
+    assert sizes[1] < 300_000, sizes
+    # A corrupt state is refused with omnidrive's error, not a crash.
+    restore, args = est.__reduce__()
+    layout, settings, start, state = args
+    with pytest.raises(od.OmniError, match="corrupt"):
+        restore(layout, settings, start, state[:-7])
+    with pytest.raises(od.OmniError, match="corrupt"):
+        restore(layout, settings, start, b"")
+
+
 def test_an_overflowing_sample_is_an_error_and_changes_nothing() -> None:
     est = _used()
     before = copy.deepcopy(est)
