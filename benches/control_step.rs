@@ -69,6 +69,7 @@ fn config<T: Real, const N: usize>() -> ControllerConfig<T, N> {
         gyro_weight: p.gyro_weight,
         plausibility: p.plausibility,
         motor_monitor: p.motor_monitor,
+        velocity_observer: p.velocity_observer,
     }
 }
 
@@ -186,9 +187,10 @@ fn control_step(c: &mut Criterion) {
         b.iter(|| k.naive(black_box(&m), black_box(&reference)))
     });
     type Edit = fn(&mut ControllerConfig<f32, 4>);
-    let configurations: [(&str, Edit); 6] = [
+    let configurations: [(&str, Edit); 7] = [
         ("decoupled, least energy (default)", |_| {}),
         ("the default without the motor monitor (what it costs)", |c| c.motor_monitor = None),
+        ("the default without the velocity observer (what it costs)", |c| c.velocity_observer = None),
         ("decoupled, least peak", |c| c.allocation = AllocationMode::LeastPeak),
         ("per-wheel PIDs", |c| c.mode = ControlMode::PerWheel),
         ("load transfer", |c| c.load_transfer = Some(LoadTransfer { mu: MU as f32, com_height: COM_HEIGHT as f32 })),

@@ -26,6 +26,7 @@ use crate::limits::{MotionLimits, TwistLimiter, desaturate};
 use crate::motion::{Acceleration, Twist};
 use crate::motor::{DcMotor, VoltageModel};
 use crate::motor_monitor::{MotorMonitor, MotorMonitorConfig, MotorStatus};
+use crate::observer::{VelocityObserver, VelocityObserverConfig};
 use crate::odometry::{Heading, Odometry, Pose, about_point, field_to_body};
 use crate::pid::{Pid, PidConfig, pid_fields};
 use crate::real::{self, Real};
@@ -176,7 +177,8 @@ pub struct Status<T> {
     pub slip: SlipStatus<T>,
     /// False when the healthy motors no longer span every motion.
     pub omnidirectional: bool,
-    /// The estimated body twist.
+    /// The estimated body twist the loops track: the velocity observer's when it is on,
+    /// else the least-squares twist of the wheel speeds.
     pub estimate: Twist<T>,
     /// The limited reference twist the loops track.
     pub reference: Twist<T>,
@@ -307,6 +309,14 @@ pub struct ControllerConfig<T: Real, const N: usize> {
     /// The motor monitor, which drops a motor it finds failed from the allocation (`None`:
     /// off; motors are then only dropped by [`Controller::set_healthy`]).
     pub motor_monitor: Option<MotorMonitorConfig<T>>,
+    /// The twist observer the velocity loops track (`None`: they track the least-squares
+    /// twist of the wheel speeds as measured). Encoder counts make a speed measured over one
+    /// tick jump by a count per tick; the observer predicts the twist from the commanded
+    /// forces through the robot model and corrects toward the measurement slowly, so the
+    /// loops (and the forces they command) no longer follow the quantisation. The slip and
+    /// motor monitors, the back-EMF and the odometry keep the raw measurements (see
+    /// [`crate::observer`] for why).
+    pub velocity_observer: Option<VelocityObserverConfig<T>>,
 }
 
 impl<T: Real, const N: usize> ControllerConfig<T, N> {
@@ -354,6 +364,9 @@ impl<T: Real, const N: usize> ControllerConfig<T, N> {
         }
         if let Some(m) = &self.motor_monitor {
             m.validate()?;
+        }
+        if let Some(o) = &self.velocity_observer {
+            o.validate()?;
         }
         Ok(())
     }
@@ -423,6 +436,10 @@ pub struct Controller<T: Real, const N: usize> {
     /// should give (the terms of dv/dt), each motor's force, and whether the model held.
     monitor: Option<MotorMonitor<T, N>>,
     applied: Option<Applied<T, N>>,
+    /// The twist observer, and the rate of the body twist the last step's expected forces
+    /// should give (its prediction; zero after a safe output, which applied nothing).
+    observer: Option<VelocityObserver<T>>,
+    predicted: nalgebra::Vector3<T>,
 }
 
 impl<T: Real, const N: usize> Controller<T, N> {
@@ -491,6 +508,8 @@ impl<T: Real, const N: usize> Controller<T, N> {
             command_bounds: (speed, speed / layout.radius(), layout.radius() * factor),
             monitor: config.motor_monitor.map(|m| MotorMonitor::new(robot.force_coupling(), layout.radius(), m)),
             applied: None,
+            observer: config.velocity_observer.map(VelocityObserver::new),
+            predicted: nalgebra::Vector3::zeros(),
             robot,
             config,
         })
@@ -618,8 +637,14 @@ impl<T: Real, const N: usize> Controller<T, N> {
         self.command_age += dt;
         self.tick = self.tick.wrapping_add(1);
 
-        // Estimate.
-        let (slip, estimate) = self.slip.update(self.robot.layout(), &measurements.wheel_speeds, dt);
+        // Estimate: `measured` is the least-squares twist of the wheel speeds as they are
+        // (without a slipping wheel), for the motor monitor and the odometry; `estimate` is
+        // the observer's (or the same without one), for the loops.
+        let (slip, measured) = self.slip.update(self.robot.layout(), &measurements.wheel_speeds, dt);
+        let estimate = match &mut self.observer {
+            Some(o) => Twist::from_vector(&o.update(&measured.to_vector(), &self.predicted, dt, slip.slipping)),
+            None => measured,
+        };
         self.estimate = estimate;
 
         // The motor monitor: did the last step's voltages give the acceleration they should?
@@ -627,7 +652,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
         if let (Some(monitor), Some(ap)) = (&mut self.monitor, self.applied) {
             let quiet = ap.quiet && !slip.slipping;
             let status = monitor.update(
-                &estimate.to_vector(),
+                &measured.to_vector(),
                 &ap.dv_dt,
                 &ap.forces,
                 &ap.emf,
@@ -772,13 +797,16 @@ impl<T: Real, const N: usize> Controller<T, N> {
         if !finite_out {
             return self.safe_output(faults | Faults::NON_FINITE_OUTPUT);
         }
-        if self.monitor.is_some() {
+        if self.monitor.is_some() || self.observer.is_some() {
             // The acceleration of the body-frame twist the expected forces should cause.
             let dv_dt = self.robot.force_coupling() * expected - turning;
-            let quiet = !faults.contains(Faults::COMMAND_TIMEOUT);
-            self.applied = Some(Applied { dv_dt, forces: expected, emf, quiet });
+            self.predicted = dv_dt;
+            if self.monitor.is_some() {
+                let quiet = !faults.contains(Faults::COMMAND_TIMEOUT);
+                self.applied = Some(Applied { dv_dt, forces: expected, emf, quiet });
+            }
         }
-        self.odometry.update(&estimate, dt, measurements.gyro_rate);
+        self.odometry.update(&measured, dt, measurements.gyro_rate);
         let status = Status {
             faults,
             slip,
@@ -800,6 +828,9 @@ impl<T: Real, const N: usize> Controller<T, N> {
             self.rotation.reset();
             self.wheels.iter_mut().for_each(Pid::reset);
             self.slip.reset();
+            if let Some(o) = &mut self.observer {
+                o.reset();
+            }
             self.estimate = Twist::zero();
             self.limiter.reset_to(&self.estimate);
             self.last_acceleration = Acceleration::zero();
@@ -815,8 +846,10 @@ impl<T: Real, const N: usize> Controller<T, N> {
             wheel_speed_scale: T::zero(),
             motor: None,
         };
-        // A braking step applies no voltage: the monitor must not compare it with the last.
+        // A braking step applies no voltage: the monitor must not compare it with the last,
+        // and the observer predicts no acceleration from it.
         self.applied = None;
+        self.predicted = nalgebra::Vector3::zeros();
         Output { forces: SVector::zeros(), voltages: SVector::zeros(), duty: SVector::zeros(), brake: true, status }
     }
 }

@@ -17,6 +17,7 @@ use crate::limits::{MotionLimits, Priority};
 use crate::motion::Acceleration;
 use crate::motor::{DcMotor, back_emf_constant};
 use crate::motor_monitor::MotorMonitorConfig;
+use crate::observer::VelocityObserverConfig;
 use crate::pid::PidConfig;
 use crate::real::Real;
 use crate::slip::SlipConfig;
@@ -152,5 +153,6 @@ pub fn small_size_controller<T: Real>(robot: &Robot<T, 4>) -> Result<ControllerC
         gyro_weight: T::zero(),
         plausibility: Plausibility::for_limits(&limits),
         motor_monitor: Some(MotorMonitorConfig::default()),
+        velocity_observer: Some(VelocityObserverConfig::default()),
     })
 }

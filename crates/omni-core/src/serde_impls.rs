@@ -36,6 +36,7 @@ use crate::estimation::EstimatorConfig;
 use crate::limits::{MotionLimits, Priority};
 use crate::motor::DcMotor;
 use crate::motor_monitor::MotorMonitorConfig;
+use crate::observer::VelocityObserverConfig;
 use crate::pid::PidConfig;
 use crate::real::Real;
 use crate::slip::SlipConfig;
@@ -159,6 +160,10 @@ unchecked_twin!(MotorMonitorConfig, MotorMonitorConfigUnchecked, "MotorMonitorCo
     debounce: u16,
 });
 
+unchecked_twin!(VelocityObserverConfig, VelocityObserverConfigUnchecked, "VelocityObserverConfig" {
+    time_constant: T,
+});
+
 /// A [`ControllerConfig`] as stored, not yet validated: the same format, every part
 /// unchecked. Deserialising a `ControllerConfig` validates it, but formats whose errors
 /// carry no message (postcard: "Serde Deserialization Error") then cannot say which field is
@@ -197,6 +202,7 @@ pub struct UncheckedConfig<T: Real, const N: usize> {
     gyro_weight: T,
     plausibility: PlausibilityUnchecked<T>,
     motor_monitor: Option<MotorMonitorConfigUnchecked<T>>,
+    velocity_observer: Option<VelocityObserverConfigUnchecked<T>>,
 }
 
 impl<T: Real, const N: usize> UncheckedConfig<T, N> {
@@ -230,6 +236,7 @@ impl<T: Real, const N: usize> TryFrom<UncheckedConfig<T, N>> for ControllerConfi
             gyro_weight,
             plausibility,
             motor_monitor,
+            velocity_observer,
         } = u;
         let c = ControllerConfig {
             mode,
@@ -248,6 +255,7 @@ impl<T: Real, const N: usize> TryFrom<UncheckedConfig<T, N>> for ControllerConfi
             gyro_weight,
             plausibility: plausibility.unchecked(),
             motor_monitor: motor_monitor.map(MotorMonitorConfigUnchecked::unchecked),
+            velocity_observer: velocity_observer.map(VelocityObserverConfigUnchecked::unchecked),
         };
         c.validate()?;
         Ok(c)

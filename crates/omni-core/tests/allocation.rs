@@ -646,6 +646,7 @@ fn reviewed_layout_is_driven_exactly<T: omni_core::Real>(tolerance: f64) {
         gyro_weight: T::zero(),
         plausibility: base.plausibility,
         motor_monitor: base.motor_monitor,
+        velocity_observer: base.velocity_observer,
     };
     let mut controller = omni_core::Controller::new(robot, config).unwrap();
     let m = omni_core::Measurements { wheel_speeds: SVector::<T, 3>::zeros(), gyro_rate: None };
