@@ -454,6 +454,8 @@ pub fn build<const N: usize>(s: &Scenario) -> Result<Model<N>, SimError> {
         gyro_weight: c.gyro_weight,
         plausibility: Plausibility::for_limits(&limits),
         motor_monitor: c.motor_monitor.then(omni_core::MotorMonitorConfig::default),
+        velocity_observer: (c.observer_time_constant != 0.0)
+            .then_some(omni_core::VelocityObserverConfig { time_constant: c.observer_time_constant }),
     };
     config.validate().map_err(&cfg_err)?;
     for (k, f) in s.faults.iter().enumerate() {

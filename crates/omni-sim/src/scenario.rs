@@ -328,6 +328,9 @@ pub struct ControllerSpec {
     /// The controller's motor monitor finds failed motors on its own (omni-core's
     /// `MotorMonitor`, default settings).
     pub motor_monitor: bool,
+    /// Time constant of omni-core's velocity observer, s (0: off, the loops track the
+    /// twist of the encoder speeds as measured, quantisation and all).
+    pub observer_time_constant: f64,
 }
 
 impl Default for ControllerSpec {
@@ -351,6 +354,7 @@ impl Default for ControllerSpec {
             compute_latency: 0.0,
             gyro_weight: 0.0,
             motor_monitor: true,
+            observer_time_constant: 0.02,
         }
     }
 }

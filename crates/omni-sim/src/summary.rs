@@ -16,6 +16,10 @@ const DETECTION_WINDOW: f64 = 0.1;
 const QUIET_SLIP: f64 = 0.02;
 /// See `QUIET_SLIP`, s.
 const QUIET_WINDOW: f64 = 0.05;
+/// A tick is in cruise when the limited reference's acceleration is below this, in m/s^2
+/// and rad/s^2, on it and on the tick before: what changes the forces there is the
+/// feedback, not the reference.
+const CRUISE_ACCELERATION: f64 = 0.05;
 
 /// The summary of a run (also written as JSON).
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -57,6 +61,15 @@ pub struct Summary {
     pub peak_current_a: f64,
     /// Largest commanded wheel force over the true traction limit (above 1: the wheel slips).
     pub peak_force_over_limit: f64,
+    /// Mean change of a commanded wheel force from one tick to the next in cruise, N: over
+    /// the ticks whose reference does not accelerate (below 0.05 m/s^2 and rad/s^2, that tick
+    /// and the one before), with no slip (neither in the truth nor flagged) and no change of
+    /// the healthy mask, over the wheels that are healthy and work. What remains is the
+    /// feedback's reaction to the measured speeds, the encoder quantisation above all.
+    /// `None` when the log is not kept every tick or no tick is in cruise.
+    pub force_chatter_n: Option<f64>,
+    /// The largest such change, N.
+    pub force_chatter_max_n: Option<f64>,
     /// Whether the robot was still omnidirectional at the end.
     pub omnidirectional: bool,
     /// The robot tipped over (its zero-moment point left the wheels' support polygon): the
@@ -176,6 +189,10 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
             }
         }
     }
+    let (force_chatter_n, force_chatter_max_n) = match force_chatter::<N>(log, s.sim.log_every) {
+        Some((m, x)) => (Some(m), Some(x)),
+        None => (None, None),
+    };
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     // Motor failure: the first row a motor is out, the first row after it the firmware drops it.
     let (ok, healthy) = (per_wheel("motor_ok"), per_wheel("healthy"));
@@ -205,6 +222,8 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         energy_j: plant.energy.battery,
         peak_current_a,
         peak_force_over_limit,
+        force_chatter_n,
+        force_chatter_max_n,
         omnidirectional: col("omnidirectional").last().is_some_and(|v| *v > 0.5),
         tipped: plant.tipped.is_some(),
         tipped_at_s: plant.tipped.map(|e| e.time),
@@ -223,6 +242,43 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         wiring_misfit: None,
         sim_seconds_per_wall_second: None,
     }
+}
+
+/// The mean and largest tick-to-tick change of the commanded forces in cruise (see
+/// [`Summary::force_chatter_n`]), N; `None` unless every tick is logged and some is in cruise.
+fn force_chatter<const N: usize>(log: &Log, log_every: u32) -> Option<(f64, f64)> {
+    if log_every != 1 {
+        return None;
+    }
+    let col = |name: &str| log.column(name).unwrap_or(&[]);
+    let t = col("t");
+    let reference = [col("ref_vx"), col("ref_vy"), col("ref_omega")];
+    let (truth, flag) = (col("slip_truth"), col("slip_flag"));
+    let wheel = |prefix: &str| -> Vec<&[f64]> { (0..N).map(|k| col(&format!("{prefix}_{k}"))).collect() };
+    let (forces, ok, healthy) = (wheel("force_cmd"), wheel("motor_ok"), wheel("healthy"));
+    let steady = |j: usize| {
+        let dt = t[j] - t[j - 1];
+        dt > 0.0 && reference.iter().all(|r| (r[j] - r[j - 1]).abs() < CRUISE_ACCELERATION * dt)
+    };
+    let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0f64);
+    for j in 2..t.len() {
+        let quiet = [j, j - 1].iter().all(|&i| truth[i] < 0.5 && flag[i] < 0.5);
+        let same_mask = healthy.iter().all(|h| (h[j] - h[j - 1]).abs() < 0.5);
+        if !(steady(j) && steady(j - 1) && quiet && same_mask) {
+            continue;
+        }
+        for k in 0..N {
+            if healthy[k][j] > 0.5 && ok[k][j] > 0.5 {
+                let d = (forces[k][j] - forces[k][j - 1]).abs();
+                if d.is_finite() {
+                    sum += d;
+                    count += 1;
+                    max = max.max(d);
+                }
+            }
+        }
+    }
+    (count > 0).then(|| (sum / count as f64, max))
 }
 
 impl Summary {
@@ -271,6 +327,13 @@ impl Summary {
             ("energy drawn".into(), format!("{:.2} J", self.energy_j)),
             ("peak current".into(), format!("{:.2} A", self.peak_current_a)),
             ("peak force / traction limit".into(), format!("{:.2}", self.peak_force_over_limit)),
+            (
+                "force chatter in cruise".into(),
+                match (self.force_chatter_n, self.force_chatter_max_n) {
+                    (Some(m), Some(x)) => format!("{m:.3} N per tick (max {x:.3} N)"),
+                    _ => "-".into(),
+                },
+            ),
             ("drive".into(), if self.omnidirectional { "omnidirectional".into() } else { "degraded".into() }),
             (
                 "tipped over".into(),

@@ -93,6 +93,12 @@ pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
     ("energy_j", "J", "electrical energy drawn from the supply"),
     ("peak_current_a", "A", "largest motor current"),
     ("peak_force_over_limit", "1", "largest commanded force over the true traction limit"),
+    (
+        "force_chatter_n",
+        "N",
+        "mean tick-to-tick change of a commanded wheel force in cruise (reference not accelerating, no slip; None: log not kept every tick)",
+    ),
+    ("force_chatter_max_n", "N", "the largest such change"),
     ("omnidirectional", "bool", "still omnidirectional at the end"),
     ("tipped", "bool", "the robot tipped over (the run stops there)"),
     ("tipped_at_s", "s", "when it tipped (None: never)"),
