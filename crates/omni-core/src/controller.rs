@@ -437,7 +437,7 @@ pub struct Controller<T: Real, const N: usize> {
     monitor: Option<MotorMonitor<T, N>>,
     applied: Option<Applied<T, N>>,
     /// The twist observer, and the rate of the body twist the last step's expected forces
-    /// should give (its prediction; zero after a safe output, which applied nothing).
+    /// should give (its prediction; zero after a non-finite output resets the state).
     observer: Option<VelocityObserver<T>>,
     predicted: nalgebra::Vector3<T>,
 }
@@ -831,6 +831,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
             if let Some(o) = &mut self.observer {
                 o.reset();
             }
+            self.predicted = nalgebra::Vector3::zeros();
             self.estimate = Twist::zero();
             self.limiter.reset_to(&self.estimate);
             self.last_acceleration = Acceleration::zero();
@@ -846,10 +847,10 @@ impl<T: Real, const N: usize> Controller<T, N> {
             wheel_speed_scale: T::zero(),
             motor: None,
         };
-        // A braking step applies no voltage: the monitor must not compare it with the last,
-        // and the observer predicts no acceleration from it.
+        // A braking step applies no voltage: the monitor must not compare it with the last.
+        // The observer keeps its prediction (a rejected sample leaves no trace); its
+        // correction takes up the one braked tick.
         self.applied = None;
-        self.predicted = nalgebra::Vector3::zeros();
         Output { forces: SVector::zeros(), voltages: SVector::zeros(), duty: SVector::zeros(), brake: true, status }
     }
 }

@@ -24,7 +24,7 @@
 //! stable for any `dt` (`alpha <= 1`, `beta <= 1/4`). Only the correction is filtered: a
 //! change of speed the model predicts (the loops' own accelerations) appears in the
 //! estimate at once, so the loops keep their bandwidth while the count noise reaching them
-//! is scaled down by about `2 dt / time_constant` (a tenth for 20 ms at 1 kHz).
+//! is scaled down by about `2 dt / time_constant` (a fifth for the default 10 ms at 1 kHz).
 //!
 //! Which consumer gets which signal (see [`crate::Controller::step`]): the velocity loops,
 //! the turning feedforward, the per-wheel loops and [`crate::controller::Status::estimate`]
@@ -61,11 +61,14 @@ pub struct VelocityObserverConfig<T> {
 }
 
 impl<T: Real> Default for VelocityObserverConfig<T> {
-    /// 20 ms: the count noise reaching the loops is a tenth at 1 kHz, and a disturbance
-    /// the model misses is taken up within about 60 ms (below the translation loop's 40 ms
-    /// time constant times two).
+    /// 10 ms: the count noise reaching the loops is a fifth at 1 kHz (in omni-sim's
+    /// scenarios the force chatter in cruise drops by a factor 5 to 11), and a disturbance
+    /// the model misses is taken up within about 30 ms, faster than the translation loop's
+    /// 40 ms. 20 ms filters twice as much, but the loops then follow the model's prediction
+    /// long enough to slip more near the grip's edge (omni-sim's planned square: 15 slip
+    /// events against 11 at 10 ms and 6 without the observer).
     fn default() -> Self {
-        Self { time_constant: nalgebra::convert(0.02) }
+        Self { time_constant: nalgebra::convert(0.01) }
     }
 }
 
@@ -136,6 +139,9 @@ impl<T: Real> VelocityObserver<T> {
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
+    use std::string::ToString;
+
     use super::*;
 
     #[test]
@@ -161,7 +167,7 @@ mod tests {
             let dt = if k % 2 == 0 { 0.1 } else { 1e-5 };
             v = o.update(&m, &Vector3::new(5.0, 0.0, 0.0), dt, false);
         }
-        assert!(v.iter().all(|x| x.is_finite()) && (v - m).norm() < 1.0, "{v:?}");
+        assert!(v.iter().all(|x| f64::is_finite(*x)) && (v - m).norm() < 1.0, "{v:?}");
         assert_eq!(o.update(&Vector3::zeros(), &Vector3::zeros(), 0.001, true), Vector3::zeros());
     }
 

@@ -354,7 +354,7 @@ impl Default for ControllerSpec {
             compute_latency: 0.0,
             gyro_weight: 0.0,
             motor_monitor: true,
-            observer_time_constant: 0.02,
+            observer_time_constant: 0.01,
         }
     }
 }

@@ -32,7 +32,7 @@ fn critical_torque_threshold() {
 
 /// Section 9's odometry over the slippery patch (docs/EXPERIMENTS.md): the final position
 /// error of each three-wheel subset (wheel 0, 1, 2, 3 left out) and of the projection.
-const SUBSETS: [f64; 4] = [0.263, 0.505, 0.156, 0.508];
+const SUBSETS: [f64; 4] = [0.260, 0.506, 0.154, 0.508];
 const PROJECTED: f64 = 0.352;
 
 /// Section 9: slip on a patch is detected; a clean run raises no false alarm; the odometry
@@ -274,8 +274,8 @@ fn acceleration_lifts_the_front_wheels() {
 /// wheels a quarter of it each), so the spinning wheels keep pushing. Measured (heading
 /// error degrees, off the line mm, slip energy mJ, peak slip cm/s): raw speeds -0.64, -9.2,
 /// 6.2, 2.0; corrected -2.62, -36.9, 22.1, 4.3; omni-core's per-wheel mode (the correction
-/// plus traction limits and the slip monitor's derate) -0.72, -9.9, 6.8, 0.94; omni-core's
-/// decoupled default -0.72, -9.8, 6.8, 1.0. The correction belongs in the motion estimate (Section 9), not in each wheel's loop.
+/// plus traction limits and the slip monitor's derate) -0.73, -10.0, 6.9, 0.95; omni-core's
+/// decoupled default -0.72, -9.9, 6.8, 1.0 (with the velocity observer of issue 24 item 8). The correction belongs in the motion estimate (Section 9), not in each wheel's loop.
 #[test]
 fn section_10_correction_in_the_loop() {
     use omni_core::ControlMode;
@@ -283,8 +283,8 @@ fn section_10_correction_in_the_loop() {
     let loops = [
         (SplitLoop::Raw, -0.6406, -9.173, 6.203, 1.962),
         (SplitLoop::Corrected, -2.621, -36.93, 22.12, 4.254),
-        (SplitLoop::Firmware(ControlMode::PerWheel), -0.7211, -9.895, 6.804, 0.9428),
-        (SplitLoop::Firmware(ControlMode::Decoupled), -0.7198, -9.812, 6.788, 1.009),
+        (SplitLoop::Firmware(ControlMode::PerWheel), -0.7280, -9.995, 6.860, 0.9513),
+        (SplitLoop::Firmware(ControlMode::Decoupled), -0.7250, -9.888, 6.831, 1.015),
     ];
     let mut runs = Vec::new();
     for (control, heading, lateral_mm, energy_mj, slip_cm_s) in loops {

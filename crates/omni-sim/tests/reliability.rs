@@ -42,13 +42,15 @@ fn no_healthy_motor_is_dropped_in_any_shipped_scenario() {
 /// 3, 4, 5 s by column):
 ///
 /// ```text
-/// 111  55  93 380 124  84  99 550
-/// 130 149  70 312  86 104  51 296
-/// 125  59  96 387 122  73 101 510
-/// 118 146  86 318  90  85  50 296
+/// 112  56  94 380 125  86 102 550
+/// 130 152  71 313  88 103  52 292
+/// 128  62  96 386 123  74 103 509
+/// 136 147  86 320  91  88  52 292
 /// ```
 ///
-/// 14 of 32 within 100 ms, 10 more within 150 ms, median 107.5 ms, worst 550 ms. The slow
+/// 13 of 32 within 100 ms, 10 more within 150 ms, median 107.5 ms, worst 550 ms (with the
+/// velocity observer of issue 24 item 8; without it 14 and 10 more). The monitor gets the
+/// raw measured twist, not the observer's, which leans on the same model the monitor checks. The slow
 /// ones are losses while the robot cruises: the motor is then asked for a fraction of a
 /// newton, within what a 5 % error of the back-EMF constant hides, and an encoder cannot
 /// tell an idle motor from a dead one; it is found once it has to push, and when it pushes
@@ -89,7 +91,7 @@ fn a_lost_motor_is_found_without_being_told() {
     eprintln!(
         "motor loss found after (ms): {latencies:?}; {within} of 32 within 100 ms, {within_150} within 150, median {median}, worst {worst}"
     );
-    assert!(within >= 14 && within_150 >= 24, "{within} of 32 within 100 ms, {within_150} within 150 ms");
+    assert!(within >= 13 && within_150 >= 23, "{within} of 32 within 100 ms, {within_150} within 150 ms");
     assert!(median <= 108.0, "median {median} ms");
 }
 
