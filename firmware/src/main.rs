@@ -18,7 +18,11 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use omni_core::Real;
 use omni_core::controller::LoadTransfer;
+#[cfg(feature = "planner-timing")]
+use omni_core::envelope::{DEFAULT_MARGIN, DEFAULT_SPEED_MARGIN, MotionEnvelope};
 use omni_core::nalgebra::Vector4;
+#[cfg(feature = "planner-timing")]
+use omni_core::planner::{PlanError, Planner, State};
 use omni_core::presets::{COM_HEIGHT, MU as PRESET_MU, small_size_controller, small_size_robot};
 use omni_core::{
     Acceleration, AllocationMode, Command, ControlMode, Controller, Faults, Frame, Layout, Measurements, Robot, Twist,
@@ -372,6 +376,67 @@ fn timed() -> [Timed; 11] {
     ]
 }
 
+#[cfg(feature = "planner-timing")]
+/// What timing the planner measured: SysTick ticks per plan (mean, maximum), plans made,
+/// plans refused (`Infeasible` from a moving start), and the stack of the deepest plan.
+struct PlanTiming {
+    mean: f32,
+    max: u32,
+    plans: u32,
+    refused: u32,
+    stack: u32,
+}
+
+#[cfg(feature = "planner-timing")]
+/// Issue 21's re-plan on the MCU: `Planner::plan` in f32 for the default robot (its preset
+/// controller's motors, traction and wheel-speed limits, the default margins), to goals in
+/// 24 directions at 0.2, 1 and 3 m, each without a turn and with a quarter turn, from rest
+/// and from 1 m/s forward: 288 plans.
+fn planner_timing() -> Result<PlanTiming, &'static str> {
+    let robot = small_size_robot::<f32>().map_err(|_| "robot")?;
+    let config = small_size_controller(&robot).map_err(|_| "config")?;
+    let envelope = MotionEnvelope::new(
+        &robot,
+        &config.motors,
+        &config.traction_limits,
+        config.limits.max_wheel_speed,
+        DEFAULT_MARGIN as f32,
+        DEFAULT_SPEED_MARGIN as f32,
+    )
+    .map_err(|_| "envelope")?;
+    let planner = Planner::new(envelope);
+    let (mut total, mut max, mut plans, mut refused, mut stack) = (0u64, 0u32, 0u32, 0u32, 0u32);
+    for start_speed in [0.0f32, 1.0] {
+        let start = State { vx: start_speed, ..State::at_rest(omni_core::Pose::default()) };
+        for k in 0..24 {
+            let (s, c) = omni_core::nalgebra::ComplexField::sin_cos(k as f32 * core::f32::consts::PI / 12.0);
+            for distance in [0.2f32, 1.0, 3.0] {
+                for turn in [0.0f32, core::f32::consts::FRAC_PI_2] {
+                    let goal = State::at_rest(omni_core::Pose { x: distance * c, y: distance * s, heading: turn });
+                    let top = paint_stack();
+                    let t0 = SYST::get_current();
+                    let planned = core::hint::black_box(planner.plan(&start, core::hint::black_box(&goal)));
+                    let ticks = elapsed(t0, SYST::get_current());
+                    stack = stack.max((top - deepest_write(top)) as u32);
+                    match planned {
+                        Ok(_) => {
+                            total += u64::from(ticks);
+                            max = max.max(ticks);
+                            plans += 1;
+                        }
+                        Err(PlanError::Infeasible) if start_speed > 0.0 => refused += 1,
+                        Err(_) => return Err("a plan from rest failed"),
+                    }
+                }
+            }
+        }
+    }
+    if plans == 0 {
+        return Err("no plan");
+    }
+    Ok(PlanTiming { mean: total as f32 / plans as f32, max, plans, refused, stack })
+}
+
 #[entry]
 fn main() -> ! {
     hprintln!("omni-core on Cortex-M4F (qemu mps2-an386): symmetric robot, phi = 30 deg, R = 0.08 m");
@@ -412,6 +477,28 @@ fn main() -> ! {
         // The cost of reading SysTick twice, to subtract from every timed step.
         let t0 = SYST::get_current();
         let overhead = elapsed(t0, SYST::get_current()) as f32;
+        #[cfg(feature = "planner-timing")]
+        {
+            match planner_timing() {
+                Ok(p) => {
+                    let (mean, max) = ((p.mean - overhead) * per_tick, (p.max as f32 - overhead) * per_tick);
+                    hprintln!(
+                        "re-plan (f32, N = 4, Planner::plan): {} instructions per plan (mean), max {}, over {} plans ({} refused from 1 m/s), stack {} bytes; Planner<f32, 4> is {} bytes; issue 21's target is 5,000 (not met: recorded, not failed)",
+                        mean as u32,
+                        max as u32,
+                        p.plans,
+                        p.refused,
+                        p.stack,
+                        core::mem::size_of::<Planner<f32, 4>>()
+                    );
+                }
+                Err(e) => {
+                    hprintln!("  FAIL planner: {}", e);
+                    failures += 1;
+                }
+            }
+            debug::exit(if failures == 0 { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
+        }
         hprintln!(
             "SysTick: {} instructions per tick; Controller<f32, 4> is {} bytes",
             per_tick,

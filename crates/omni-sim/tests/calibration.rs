@@ -147,7 +147,7 @@ fn calibrate_once<const N: usize>(spec: &LayoutSpec, drive: Drive, seed: u64) ->
 /// Four seeds of one layout: the worst radius error, angle error (degrees), and odometry
 /// error after over before, each asserted within the bounds (0.3 %, 0.3 degrees, a
 /// third) and within 5 % of what was measured (`measured`, the figures of docs/ESTIMATION.md):
-/// the paper's robot 0.183 %, 0.088 deg, 0.102; three wheels 0.234 %, 0.053 deg, 0.047;
+/// the paper's robot 0.184 %, 0.099 deg, 0.102 (0.088 deg before the velocity observer); three wheels 0.234 %, 0.053 deg, 0.047;
 /// mecanum 0.197 %, 0.196 deg, 0.094; six wheels 0.091 %, 0.189 deg, 0.062.
 fn calibrate_layout<const N: usize>(name: &str, spec: &LayoutSpec, drive: Drive, measured: (f64, f64, f64)) {
     let mut worst = (0.0f64, 0.0f64);
@@ -183,7 +183,7 @@ fn wheel_geometry_is_calibrated_from_driving_on_the_paper_robot() {
         "symmetric",
         &LayoutSpec::Symmetric4 { phi_deg: 30.0, radius: 0.08 },
         OMNI,
-        (0.183, 0.088, 0.102),
+        (0.184, 0.099, 0.102),
     );
 }
 
