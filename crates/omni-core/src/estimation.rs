@@ -312,13 +312,19 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         check(s.heading.angle().is_finite() && c.is_finite() && sn.is_finite(), "snapshot.heading")?;
         in_range(c * c + sn * sn, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
         if s.newest >= H.max(1) {
-            return Err(Error::OutOfRange { what: "snapshot.newest", wheel: None, min: 0.0, max: (H.max(1) - 1) as f64 });
+            return Err(Error::OutOfRange {
+                what: "snapshot.newest",
+                wheel: None,
+                min: 0.0,
+                max: (H.max(1) - 1) as f64,
+            });
         }
         // Wheel speeds may be NaN (a wheel left out that tick), nothing else may.
         let tick_ok = |t: &Tick<T, N>| {
             t.dt.is_finite()
                 && t.dt > T::zero()
-                && t.wheels.is_none_or(|(m, r)| m.iter().chain(r.iter()).all(|x| x.is_finite() || x.partial_cmp(x).is_none()))
+                && t.wheels
+                    .is_none_or(|(m, r)| m.iter().chain(r.iter()).all(|x| x.is_finite() || x.partial_cmp(x).is_none()))
                 && t.gyro.is_none_or(|g| g.is_finite())
                 && all_finite(t.state.as_slice())
                 && all_finite(t.covariance.as_slice())

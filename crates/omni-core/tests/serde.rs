@@ -280,7 +280,8 @@ fn a_pose_estimator_snapshot_restores_the_same_estimator() {
     let robot = small_size_robot::<f64>().unwrap();
     let layout = robot.layout();
     let cfg = EstimatorConfig::<f64>::default();
-    let fresh = || PoseEstimator::<f64, 4, 64>::new(layout, cfg, Pose { x: 0.1, y: -0.2, heading: 0.3 }, 0.01, 0.02).unwrap();
+    let fresh =
+        || PoseEstimator::<f64, 4, 64>::new(layout, cfg, Pose { x: 0.1, y: -0.2, heading: 0.3 }, 0.01, 0.02).unwrap();
     let mut est = fresh();
     let speeds = SVector::<f64, 4>::new(0.3, -0.25, -0.3, 0.28);
     let residual = layout.slip_residual(&speeds);
@@ -288,7 +289,12 @@ fn a_pose_estimator_snapshot_restores_the_same_estimator() {
         let m = if k == 40 { SVector::from([0.3, f64::NAN, -0.3, 0.28]) } else { speeds };
         est.update(&m, &residual, (k % 3 != 0).then_some(0.4), 0.001);
         if k == 70 {
-            assert!(est.fuse_pose(&PoseFix { pose: Pose { x: 0.12, y: -0.19, heading: 0.31 }, age: 0.02, position_std: 0.002, heading_std: 0.01 }));
+            assert!(est.fuse_pose(&PoseFix {
+                pose: Pose { x: 0.12, y: -0.19, heading: 0.31 },
+                age: 0.02,
+                position_std: 0.002,
+                heading_std: 0.01
+            }));
         }
     }
     let bytes = postcard::to_allocvec(&est.snapshot()).unwrap();
@@ -299,7 +305,8 @@ fn a_pose_estimator_snapshot_restores_the_same_estimator() {
     assert_ne!(bits(&twin), bits(&est));
     twin.restore(&snapshot).unwrap();
     assert_eq!(bits(&twin), bits(&est));
-    let late = PoseFix { pose: Pose { x: 0.13, y: -0.18, heading: 0.32 }, age: 0.03, position_std: 0.002, heading_std: 0.01 };
+    let late =
+        PoseFix { pose: Pose { x: 0.13, y: -0.18, heading: 0.32 }, age: 0.03, position_std: 0.002, heading_std: 0.01 };
     for e in [&mut est, &mut twin] {
         e.update(&speeds, &residual, Some(0.4), 0.001);
         assert!(e.fuse_pose(&late));

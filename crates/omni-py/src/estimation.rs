@@ -305,13 +305,7 @@ impl PyPoseEstimator {
             est.restore(bytes)?;
         }
         let n = est.n();
-        Ok(Self {
-            state: Mutex::new(Record { est }),
-            config: cfg,
-            n,
-            layout: layout.clone().unbind(),
-            start,
-        })
+        Ok(Self { state: Mutex::new(Record { est }), config: cfg, n, layout: layout.clone().unbind(), start })
     }
 }
 

@@ -101,7 +101,11 @@ pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
     ),
     ("force_chatter_max_n", "N", "the largest such change"),
     ("omnidirectional", "bool", "still omnidirectional at the end"),
-    ("tipped", "bool", "the robot tipped over: pitched on an edge, its centre of mass passed over it (the run stops there)"),
+    (
+        "tipped",
+        "bool",
+        "the robot tipped over: pitched on an edge, its centre of mass passed over it (the run stops there)",
+    ),
     ("tipped_at_s", "s", "when it tipped over (None: never)"),
     ("tipped_wheel", "wheel", "the first wheel of the edge it tipped over"),
     ("pitch_at_s", "s", "the first time the robot pitched onto an edge, the other wheels off the floor (None: never)"),

@@ -60,7 +60,10 @@ fn every_shipped_scenario_chatters_less_and_tracks_as_well() {
         before.controller.observer_time_constant = 0.0;
         let (mean, worst, tracking) = figures(&shipped);
         let (mean0, worst0, tracking0) = figures(&before);
-        eprintln!("| `{name}` | {mean0:.3} | {worst0:.2} | {mean:.3} | {worst:.2} | {tracking0:.4} | {tracking:.4} | {:+.1} % |", 100.0 * (tracking / tracking0 - 1.0));
+        eprintln!(
+            "| `{name}` | {mean0:.3} | {worst0:.2} | {mean:.3} | {worst:.2} | {tracking0:.4} | {tracking:.4} | {:+.1} % |",
+            100.0 * (tracking / tracking0 - 1.0)
+        );
         if mean.is_nan() && mean0.is_nan() {
             no_cruise.push(name.clone());
         } else if !(mean < 0.1 && mean < mean0) {
