@@ -227,13 +227,15 @@ pub struct Energy {
 }
 
 /// The robot standing on one edge of its support polygon, pitched up off its other wheels:
-/// the planar model's one extra degree of freedom, entered when the zero-moment point leaves
-/// the polygon (the inertial moment about that edge beats gravity's). The pitch is a rigid
+/// the planar model's one extra degree of freedom, entered when the zero-moment point of the
+/// acceleration lagged by [`PITCH_LAG`] leaves the robot's footprint (the inertial moment
+/// about that edge beats gravity's). The pitch is a rigid
 /// rotation about the edge under the two moments, exact in the angle; what it neglects is
 /// stated where it is integrated ([`Plant::step`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pitch {
-    /// The edge's two wheels, on which the robot stands while it pitches.
+    /// The edge's two wheels, on which the robot stands while it pitches (one wheel twice
+    /// when it pivots about a corner).
     pub edge: (usize, usize),
     /// Pitch angle about the edge, rad (0: every wheel on the floor).
     pub angle: f64,
@@ -244,6 +246,14 @@ pub struct Pitch {
     /// Distance of the centre of mass's ground point from the edge's line, m.
     lever: f64,
 }
+
+/// The time constant of the load's move onto an edge of the footprint, s: the chassis and
+/// its tyres are not rigid vertically, so the weight shifts onto the edge (and back) over a
+/// few milliseconds, not within one plant step. The pitch starts, and lands, on the plane's
+/// acceleration lagged by this (a first-order lag); without it the pitch decided from one
+/// step's acceleration switches the lifted wheels' grip off, the next step's acceleration
+/// drops, and the robot flips between lifted and loaded every plant step.
+pub const PITCH_LAG: f64 = 0.005;
 
 /// A wheel's load reached zero, the robot started to pitch onto an edge, or it tipped over.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -299,6 +309,9 @@ pub struct Plant<const N: usize> {
     pub pitch: Option<Pitch>,
     /// The largest pitch angle so far, rad.
     pub max_pitch: f64,
+    /// The acceleration that drives the pitch, body frame, m/s^2: the plane's, lagged by
+    /// [`PITCH_LAG`].
+    pitch_push: Vector2<f64>,
     /// The robot tipped over: while it pitched, its centre of mass passed over the edge,
     /// after which gravity tips it further. The planar model ends there; the run stops. The
     /// wheel is the edge's first.
@@ -615,6 +628,7 @@ impl<const N: usize> Plant<N> {
             first_pitch: None,
             pitch: None,
             max_pitch: 0.0,
+            pitch_push: Vector2::zeros(),
             tipped: None,
             iterations: 0,
             load_model,
@@ -673,8 +687,9 @@ impl<const N: usize> Plant<N> {
         floor.patches.iter().rev().find(inside).map_or(floor.mu, |p| p.mu)
     }
 
-    /// Normal loads for the last acceleration, and whether its zero-moment point lies outside
-    /// the polygon of the wheels on the floor (the robot starts to pitch).
+    /// Normal loads for the last acceleration (shared among the wheels on the floor), and
+    /// whether its zero-moment point lies outside the robot's footprint (the robot starts to
+    /// pitch).
     fn normal_loads(&self, on_floor: &[bool; N]) -> (SVector<f64, N>, bool) {
         let p = &self.params;
         let a = &self.acceleration;
@@ -691,11 +706,11 @@ impl<const N: usize> Plant<N> {
         }
         let loads =
             normal_loads_with(&p.layout, p.mass, p.com_height, a, on_floor).unwrap_or_else(|_| SVector::zeros());
-        // Outside: the zero-moment point (where the floor's total force must act) lies outside
-        // every triangle of wheels on the floor.
-        let zmp = Vector2::new(-p.com_height * a.ax / GRAVITY, -p.com_height * a.ay / GRAVITY);
-        let pts: Vec<Vector2<f64>> =
-            p.layout.wheels().iter().zip(on_floor).filter(|(_, on)| **on).map(|(w, _)| w.position).collect();
+        // Outside: the zero-moment point (where the floor's total force must act) of the
+        // pitch's lagged acceleration lies outside every triangle of the footprint's wheels.
+        let zmp = -self.pitch_push * (p.com_height / GRAVITY);
+        // The robot's footprint: every wheel, a fault-lifted one too (see `pitch_edge`).
+        let pts: Vec<Vector2<f64>> = p.layout.wheels().iter().map(|w| w.position).collect();
         let mut inside = false;
         'outer: for i in 0..pts.len() {
             for j in i + 1..pts.len() {
@@ -719,7 +734,7 @@ impl<const N: usize> Plant<N> {
             None => self.normal_loads(&on_floor),
         };
         if outside && self.pitch.is_none() {
-            self.pitch = self.pitch_edge(&on_floor);
+            self.pitch = self.pitch_edge();
             if let (Some(pitch), None) = (self.pitch, self.first_pitch) {
                 let wheel = (0..N)
                     .find(|&k| on_floor[k] && k != pitch.edge.0 && k != pitch.edge.1 && loads[k] <= 0.0)
@@ -737,7 +752,7 @@ impl<const N: usize> Plant<N> {
             for (k, on) in on_floor.iter_mut().enumerate() {
                 *on &= k == pitch.edge.0 || k == pitch.edge.1;
             }
-            loads = self.edge_loads(&pitch);
+            loads = self.edge_loads(&pitch, &faults.lifted);
         }
         let eps = p.floor.slip_speed;
         // The wheels' directions in the world at the step's middle (heading advanced by half
@@ -916,17 +931,22 @@ impl<const N: usize> Plant<N> {
         self.advance_pitch(h);
     }
 
-    /// The edge of the support polygon (of the wheels on the floor) that the zero-moment point
-    /// is furthest beyond, as the edge to pitch on: the one whose inertial moment beats
-    /// gravity's by the most. `None` with fewer than three wheels on the floor.
-    fn pitch_edge(&self, on_floor: &[bool; N]) -> Option<Pitch> {
+    /// The edge (or corner) of the robot's footprint that the zero-moment point is furthest
+    /// beyond, as the axis to pitch about: the one whose inertial moment beats gravity's by the
+    /// most. The footprint is the polygon of all the wheels, a wheel lifted by a fault
+    /// included: such a fault takes the wheel's grip away, it does not tilt the chassis (a
+    /// four-wheel robot with a wheel off the floor would otherwise stand on a triangle whose
+    /// diagonal passes through its centre, with no lever against tipping). When the
+    /// zero-moment point lies beyond an edge's end, the robot pivots about that corner wheel,
+    /// about the horizontal axis across the push (`normal` along the zero-moment point).
+    fn pitch_edge(&self) -> Option<Pitch> {
         let p = &self.params;
-        let a = Vector2::new(self.acceleration.ax, self.acceleration.ay);
+        let a = self.pitch_push;
+        let zmp = -a * (p.com_height / GRAVITY);
         let wheels = p.layout.wheels();
-        let on: Vec<usize> = (0..N).filter(|&k| on_floor[k]).collect();
         let mut best: Option<(f64, Pitch)> = None;
-        for (u, &i) in on.iter().enumerate() {
-            for &j in &on[u + 1..] {
+        for i in 0..N {
+            for j in i + 1..N {
                 let (pi, pj) = (wheels[i].position, wheels[j].position);
                 let t = pj - pi;
                 if t.norm() <= 0.0 {
@@ -936,8 +956,8 @@ impl<const N: usize> Plant<N> {
                 if pi.dot(&normal) < 0.0 {
                     normal = -normal;
                 }
-                // A hull edge: every other wheel on the floor on the centre's side of it.
-                if on.iter().any(|&k| (wheels[k].position - pi).dot(&normal) > 1e-12) {
+                // A hull edge: every other wheel on the centre's side of it.
+                if (0..N).any(|k| (wheels[k].position - pi).dot(&normal) > 1e-12) {
                     continue;
                 }
                 let lever = pi.dot(&normal);
@@ -949,22 +969,46 @@ impl<const N: usize> Plant<N> {
                 }
             }
         }
+        // Beyond the edge's end, the pivot is the corner: the footprint's wheel furthest along
+        // the zero-moment point's direction.
+        if let Some((_, pitch)) = best.as_mut() {
+            let (pi, pj) = (wheels[pitch.edge.0].position, wheels[pitch.edge.1].position);
+            let t = pj - pi;
+            let share = (zmp - pi).dot(&t) / t.norm_squared();
+            if let (false, Some(n)) = ((0.0..=1.0).contains(&share), zmp.try_normalize(1e-12)) {
+                let corner = (0..N).max_by(|&u, &v| wheels[u].position.dot(&n).total_cmp(&wheels[v].position.dot(&n)));
+                if let Some(c) = corner {
+                    *pitch =
+                        Pitch { edge: (c, c), angle: 0.0, rate: 0.0, normal: n, lever: wheels[c].position.dot(&n) };
+                }
+            }
+        }
         best.map(|(_, pitch)| pitch)
     }
 
-    /// The edge's two wheels carry the weight while the robot pitches on it, shared by where
-    /// the zero-moment point falls along the edge (the moment balance about the edge's normal).
-    fn edge_loads(&self, pitch: &Pitch) -> SVector<f64, N> {
+    /// The edge's wheels carry the weight while the robot pitches on it, shared by where the
+    /// zero-moment point falls along the edge (the moment balance about the edge's normal);
+    /// a corner's wheel carries it alone, and a wheel lifted by a fault carries nothing (its
+    /// share goes to the other).
+    fn edge_loads(&self, pitch: &Pitch, lifted: &[bool; N]) -> SVector<f64, N> {
         let p = &self.params;
-        let a = &self.acceleration;
-        let zmp = Vector2::new(-p.com_height * a.ax / GRAVITY, -p.com_height * a.ay / GRAVITY);
+        let zmp = -self.pitch_push * (p.com_height / GRAVITY);
         let wheels = p.layout.wheels();
-        let (pi, pj) = (wheels[pitch.edge.0].position, wheels[pitch.edge.1].position);
+        let (i, j) = pitch.edge;
+        let (pi, pj) = (wheels[i].position, wheels[j].position);
         let t = pj - pi;
-        let share = ((zmp - pi).dot(&t) / t.norm_squared()).clamp(0.0, 1.0);
+        let share = match (lifted[i], lifted[j]) {
+            _ if i == j => 0.0,
+            (true, false) => 1.0,
+            (false, true) => 0.0,
+            _ => ((zmp - pi).dot(&t) / t.norm_squared()).clamp(0.0, 1.0),
+        };
         let mut loads = SVector::zeros();
-        loads[pitch.edge.0] = p.mass * GRAVITY * (1.0 - share);
-        loads[pitch.edge.1] = p.mass * GRAVITY * share;
+        let weight = p.mass * GRAVITY;
+        if !(lifted[i] && lifted[j]) {
+            loads[i] += weight * (1.0 - share);
+            loads[j] += weight * share;
+        }
         loads
     }
 
@@ -981,10 +1025,11 @@ impl<const N: usize> Plant<N> {
     /// energy balance), and has tipped over when its centre of mass passes over the edge,
     /// `tan theta = l / h`.
     fn advance_pitch(&mut self, h: f64) {
+        let a = Vector2::new(self.acceleration.ax, self.acceleration.ay);
+        self.pitch_push += (a - self.pitch_push) * (h / PITCH_LAG).min(1.0);
         let Some(mut pitch) = self.pitch else { return };
         let p = &self.params;
-        let a = Vector2::new(self.acceleration.ax, self.acceleration.ay);
-        let out = -a.dot(&pitch.normal);
+        let out = -self.pitch_push.dot(&pitch.normal);
         let (height, lever) = (p.com_height, pitch.lever);
         let (s, c) = pitch.angle.sin_cos();
         let moment = p.mass * out * (height * c + lever * s) - p.mass * GRAVITY * (lever * c - height * s);
@@ -992,8 +1037,14 @@ impl<const N: usize> Plant<N> {
         pitch.rate += h * moment / inertia;
         pitch.angle += h * pitch.rate;
         if pitch.angle <= 0.0 {
-            self.pitch = None;
-            return;
+            // Down on the floor again: it lands, unless the moment still holds the weight on
+            // the edge (then it stays there at zero angle, the other wheels unloaded).
+            if moment <= 0.0 {
+                self.pitch = None;
+                return;
+            }
+            pitch.angle = 0.0;
+            pitch.rate = 0.0;
         }
         self.max_pitch = self.max_pitch.max(pitch.angle);
         if self.tipped.is_none() && pitch.angle >= lever.atan2(height) {

@@ -178,11 +178,12 @@ fn slip_in_the_kernel_pattern_decays() {
     assert!(largest_speed < 1e-6, "the body moved: {largest_speed} m/s");
 }
 
-/// The robot pitches onto an edge of its support polygon when its zero-moment point leaves
-/// it, and keeps running on that edge. With the centre of mass 12 cm high and the rear wheels
-/// 4 cm behind the centre, above g 0.04 / 0.12 = 3.3 m/s^2 forward the front wheels leave the
-/// floor; with their drive gone the robot accelerates less and sets down again, so it hops at
-/// the limit and finishes its run (it used to be called "tipped" and stopped there).
+/// Accelerating harder than its front wheels' load allows does not end the run (it used to
+/// stop there, called "tipped"): with the centre of mass 12 cm high and the rear wheels 4 cm
+/// behind the centre, above g 0.04 / 0.12 = 3.3 m/s^2 forward the front wheels' load reaches
+/// zero; with their drive gone the robot accelerates less, so it never pitches onto its rear
+/// edge, finishes its 1 s run at 2 m/s, and its front wheels carry their share again at
+/// cruise.
 #[test]
 fn a_robot_that_lifts_its_front_wheels_keeps_running() {
     let mut s = Scenario::default();
@@ -195,18 +196,13 @@ fn a_robot_that_lifts_its_front_wheels_keeps_running() {
     s.sim.duration = 1.0;
     let r = run(&s, &mut |_| {}).unwrap();
     let m = &r.summary;
-    let t = m.pitch_at_s.expect("it pitched");
-    assert!(t < 0.2, "pitched at {t} s");
-    assert!(matches!(m.pitch_wheel, Some(0 | 1)), "a front wheel lifts: {:?}", m.pitch_wheel);
-    assert!(m.wheel_lift_at_s.is_some_and(|l| l <= t), "{m:?}");
+    let t = m.wheel_lift_at_s.expect("a wheel's load reached zero");
+    assert!(t < 0.2, "lifted at {t} s");
+    assert!(matches!(m.wheel_lift_wheel, Some(0 | 1)), "a front wheel lifts: {:?}", m.wheel_lift_wheel);
     assert!(!m.tipped && m.duration_s > 0.999, "it runs to the end: {m:?}");
-    assert!(m.max_pitch_deg > 0.0 && m.max_pitch_deg < 1.0, "it hops: {} deg", m.max_pitch_deg);
+    assert!(m.max_pitch_deg < 1.0, "it does not pitch: {} deg", m.max_pitch_deg);
     let vx = r.log.column("vx").unwrap();
     assert!(*vx.last().unwrap() > 1.95, "it reaches its speed: {:?}", vx.last());
-    for k in 0..4 {
-        assert!(r.log.column(&format!("load_{k}")).is_some());
-    }
-    // Set down, the front wheels carry their share again.
     let load0 = r.log.column("load_0").unwrap();
     assert!(*load0.last().unwrap() > 5.0, "front load at the end {:?}", load0.last());
     // The same robot at the default height keeps every wheel down.
@@ -215,11 +211,36 @@ fn a_robot_that_lifts_its_front_wheels_keeps_running() {
     assert!(r.summary.pitch_at_s.is_none() && r.summary.wheel_lift_at_s.is_none(), "{:?}", r.summary);
 }
 
-/// A robot tips over when, pitched on its edge, its centre of mass passes over that edge: at
-/// the angle atan(lever / height), a closed form of the geometry (lever 4 cm, height 20 cm:
-/// 11.31 deg). The run stops there.
+/// A wheel lifted by a fault takes its grip away, it does not tilt the chassis: the
+/// four-wheel robot does not tip towards it (on the three wheels left, the polygon's
+/// diagonal passes through the centre; the run used to stop at once, "tipped").
 #[test]
-fn a_top_heavy_robot_tips_over_at_the_closed_form_angle() {
+fn a_wheel_lifted_by_a_fault_does_not_tip_the_robot() {
+    let mut s = Scenario::default();
+    s.command.segments =
+        vec![SegmentSpec { duration: 2.0, vx: 0.5, vy: 0.5, omega: 0.0, frame: omni_core::Frame::Body }];
+    s.sim.duration = 2.0;
+    s.faults = vec![omni_sim::scenario::FaultSpec {
+        kind: omni_sim::scenario::FaultKind::LiftedWheel,
+        wheel: 1,
+        start: 0.5,
+        end: Some(0.6),
+        ticks: 0,
+        announce_after: None,
+    }];
+    let r = run(&s, &mut |_| {}).unwrap();
+    let m = &r.summary;
+    assert!(!m.tipped && m.duration_s > 1.999 && m.pitch_at_s.is_none(), "{m:?}");
+}
+
+/// A robot tips over when, pitched on its edge, its centre of mass passes over that edge.
+/// With the centre of mass 20 cm high it pitches onto its rear edge (rear wheels 4 cm behind
+/// the centre), the angle grows without landing in between, and the run stops at the angle
+/// of the layout's geometry, atan(0.04 / 0.2) = 11.31 deg (that angle is the plant's own
+/// stopping rule: what this checks independently is the edge, the lever from the layout and
+/// that the pitch grows steadily rather than hopping).
+#[test]
+fn a_top_heavy_robot_tips_over_its_rear_edge() {
     let mut s = Scenario::default();
     s.robot.com_height = 0.2;
     s.controller.max_acceleration = 8.0;
@@ -236,7 +257,10 @@ fn a_top_heavy_robot_tips_over_at_the_closed_form_angle() {
     let angle = (-rear.x).atan2(0.2).to_degrees();
     let t = m.tipped_at_s.unwrap();
     assert!(m.pitch_at_s.unwrap() < t && (m.duration_s - t).abs() < 2e-3, "{m:?}");
-    assert!((m.max_pitch_deg - angle).abs() < 0.2, "tipped at {} deg, closed form {angle} deg", m.max_pitch_deg);
+    assert!((m.max_pitch_deg - angle).abs() < 0.2, "tipped at {} deg, the geometry's {angle} deg", m.max_pitch_deg);
+    let (time, pitch) = (r.log.column("t").unwrap(), r.log.column("pitch").unwrap());
+    let start = time.iter().position(|x| *x >= m.pitch_at_s.unwrap() + 0.01).unwrap();
+    assert!(pitch[start..].windows(2).all(|w| w[1] >= w[0] && w[1] > 0.0), "the pitch hopped");
 }
 
 /// Gearbox loss is Coulomb friction in the gear mesh: set-valued at rest, where a wheel whose
