@@ -179,6 +179,30 @@ pub struct Estimate<T> {
     pub sliding: bool,
 }
 
+/// The largest magnitude a restored snapshot's state may hold (m, rad, m/s, rad/s), and the
+/// largest standard deviation of its covariance: beyond them the numbers are corrupt, not
+/// a robot's (1e9 m is beyond the Moon).
+const SNAPSHOT_BOUND: f64 = 1e9;
+
+/// Whether `p` can be a covariance: finite, symmetric (to rounding), variances within
+/// `[0, SNAPSHOT_BOUND^2]`, and every correlation within `[-1, 1]` (to rounding; a necessary
+/// condition of positive semi-definiteness, what a restore can check without a factorisation).
+fn covariance_ok<T: Real>(p: &Cov<T>) -> bool {
+    let tol = nalgebra::convert::<f64, T>(1e-4);
+    let bound = nalgebra::convert::<f64, T>(SNAPSHOT_BOUND * SNAPSHOT_BOUND);
+    (0..S).all(|i| {
+        let pii = p[(i, i)];
+        pii.is_finite()
+            && pii >= T::zero()
+            && pii <= bound
+            && (0..S).all(|j| {
+                let (pij, pji, pjj) = (p[(i, j)], p[(j, i)], p[(j, j)]);
+                let scale = crate::real::sqrt(pii * pjj);
+                pij.is_finite() && (pij - pji).abs() <= tol * scale && pij * pij <= (T::one() + tol) * pii * pjj
+            })
+    })
+}
+
 /// What a [`PoseEstimator`] holds beyond its layout and configuration: the state (pose,
 /// twist, gyro bias), its covariance, the heading's unit vector and the history of ticks for
 /// late fixes. From [`PoseEstimator::snapshot`], for [`PoseEstimator::restore`]; with the
@@ -306,11 +330,24 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let s = snapshot;
         let all_finite = |v: &[T]| v.iter().all(|x| x.is_finite());
         let check = |ok: bool, what| if ok { Ok(()) } else { Err(Error::NonFinite { what, wheel: None }) };
+        let out_of_range = |what| Error::OutOfRange { what, wheel: None, min: -SNAPSHOT_BOUND, max: SNAPSHOT_BOUND };
+        let bounded = |x: &State<T>| {
+            all_finite(x.as_slice()) && x.iter().all(|v| v.abs() <= nalgebra::convert::<f64, T>(SNAPSHOT_BOUND))
+        };
         check(all_finite(s.x.as_slice()), "snapshot.state")?;
+        if !bounded(&s.x) {
+            return Err(out_of_range("snapshot.state"));
+        }
         check(all_finite(s.p.as_slice()), "snapshot.covariance")?;
-        let (c, sn) = (s.heading.cos(), s.heading.sin());
-        check(s.heading.angle().is_finite() && c.is_finite() && sn.is_finite(), "snapshot.heading")?;
-        in_range(c * c + sn * sn, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
+        if !covariance_ok(&s.p) {
+            return Err(out_of_range("snapshot.covariance"));
+        }
+        let (cos, sin) = (s.heading.cos(), s.heading.sin());
+        check(s.heading.angle().is_finite() && cos.is_finite() && sin.is_finite(), "snapshot.heading")?;
+        in_range(cos * cos + sin * sin, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
+        // The angle and its unit vector tell the same heading (f32 odometry lets them part
+        // by up to about 2e-2 rad over long runs; a pickle that disagrees by more is corrupt).
+        in_range(wrap_angle(s.heading.angle() - crate::real::atan2(sin, cos)), "snapshot.heading", -0.05, 0.05)?;
         if s.newest >= H.max(1) {
             return Err(Error::OutOfRange {
                 what: "snapshot.newest",
@@ -326,8 +363,8 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
                 && t.wheels
                     .is_none_or(|(m, r)| m.iter().chain(r.iter()).all(|x| x.is_finite() || x.partial_cmp(x).is_none()))
                 && t.gyro.is_none_or(|g| g.is_finite())
-                && all_finite(t.state.as_slice())
-                && all_finite(t.covariance.as_slice())
+                && bounded(&t.state)
+                && covariance_ok(&t.covariance)
         };
         check(s.history.iter().flatten().all(tick_ok), "snapshot.history")?;
         self.x = s.x;

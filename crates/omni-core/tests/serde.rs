@@ -326,3 +326,58 @@ fn a_pose_estimator_snapshot_restores_the_same_estimator() {
     assert!(format!("{err}").contains("snapshot.state"), "{err}");
     assert_eq!(bits(&twin), before);
 }
+
+/// A snapshot that could not come from an estimator is refused, naming the part, and the
+/// estimator is unchanged: a negative variance, a correlation beyond 1, an asymmetric
+/// covariance, a variance or a coordinate beyond 1e9, a heading angle that its unit vector
+/// contradicts (each made by editing the snapshot's JSON).
+#[test]
+fn a_pose_estimator_refuses_a_snapshot_no_estimator_could_hold() {
+    use omni_core::estimation::{EstimatorSnapshot, PoseEstimator};
+    let robot = small_size_robot::<f64>().unwrap();
+    let layout = robot.layout();
+    let cfg = EstimatorConfig::<f64>::default();
+    let mut est =
+        PoseEstimator::<f64, 4, 8>::new(layout, cfg, Pose { x: 0.1, y: -0.2, heading: 0.3 }, 0.01, 0.02).unwrap();
+    let speeds = SVector::<f64, 4>::new(0.3, -0.25, -0.3, 0.28);
+    for _ in 0..20 {
+        est.update(&speeds, &layout.slip_residual(&speeds), Some(0.4), 0.001);
+    }
+    let good = serde_json::to_value(est.snapshot()).unwrap();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = good.clone();
+        f(&mut v);
+        serde_json::from_value::<EstimatorSnapshot<f64, 4, 8>>(v).unwrap()
+    };
+    // The covariance is stored column by column, 7 x 7.
+    let set_p = |v: &mut serde_json::Value, i: usize, j: usize, x: f64| {
+        let p = v["p"].as_array_mut().unwrap();
+        let flat = if p.len() == 49 { &mut p[j * 7 + i] } else { &mut p[j].as_array_mut().unwrap()[i] };
+        *flat = serde_json::json!(x);
+    };
+    let p00 = est.estimate().pose_covariance[(0, 0)];
+    let cases: Vec<(&str, EstimatorSnapshot<f64, 4, 8>, &str)> = vec![
+        ("negative variance", edit(&|v| set_p(v, 0, 0, -1.0)), "snapshot.covariance"),
+        ("huge variance", edit(&|v| set_p(v, 1, 1, 1e300)), "snapshot.covariance"),
+        (
+            "correlation beyond 1",
+            edit(&|v| {
+                set_p(v, 0, 1, 0.5);
+                set_p(v, 1, 0, 0.5)
+            }),
+            "snapshot.covariance",
+        ),
+        ("asymmetric", edit(&|v| set_p(v, 0, 1, 0.5 * p00)), "snapshot.covariance"),
+        ("huge state", edit(&|v| v["x"].as_array_mut().unwrap()[0] = serde_json::json!(1e12)), "snapshot.state"),
+        ("angle against its vector", edit(&|v| v["heading"]["angle"] = serde_json::json!(1.3)), "snapshot.heading"),
+    ];
+    let before = postcard::to_allocvec(&est.snapshot()).unwrap();
+    for (name, snapshot, part) in cases {
+        let err = est.restore(&snapshot).unwrap_err();
+        assert!(format!("{err}").contains(part), "{name}: {err}");
+        assert_eq!(postcard::to_allocvec(&est.snapshot()).unwrap(), before, "{name} changed the estimator");
+    }
+    // The unedited one is taken.
+    est.restore(&serde_json::from_value(good).unwrap()).unwrap();
+    assert_eq!(postcard::to_allocvec(&est.snapshot()).unwrap(), before);
+}
