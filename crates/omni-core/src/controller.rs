@@ -489,7 +489,7 @@ impl<T: Real, const N: usize> Controller<T, N> {
             translation: Pid::new(config.translation),
             rotation: Pid::new(config.rotation),
             wheels: core::array::from_fn(|_| Pid::new(config.wheel)),
-            odometry: Odometry::new(Pose { x: T::zero(), y: T::zero(), heading: T::zero() }, config.gyro_weight),
+            odometry: Odometry::at_origin(config.gyro_weight),
             target: None,
             command_age: T::zero(),
             tick: 0,
@@ -543,8 +543,12 @@ impl<T: Real, const N: usize> Controller<T, N> {
     }
 
     /// Moves the odometry to `pose`.
-    pub fn reset_pose(&mut self, pose: Pose<T>) {
-        self.odometry.reset(pose);
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming `pose.x`, `pose.y` or `pose.heading` when it is NaN or
+    /// infinite; the odometry is then unchanged.
+    pub fn reset_pose(&mut self, pose: Pose<T>) -> Result<(), Error> {
+        self.odometry.reset(pose)
     }
 
     /// The odometry pose.
@@ -561,8 +565,12 @@ impl<T: Real, const N: usize> Controller<T, N> {
     /// Takes the pose from an estimator (e.g. [`crate::PoseEstimator`]) in place of the
     /// controller's own odometry, for field-relative commands: `heading` is the estimate's
     /// heading with its unit vector, so no trigonometry runs.
-    pub fn set_pose_estimate(&mut self, x: T, y: T, heading: &Heading<T>) {
-        self.odometry.set(x, y, heading);
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming `pose.x`, `pose.y` or `pose.heading` for a number that is
+    /// not finite; the odometry is then unchanged.
+    pub fn set_pose_estimate(&mut self, x: T, y: T, heading: &Heading<T>) -> Result<(), Error> {
+        self.odometry.set(x, y, heading)
     }
 
     /// True for a command with finite, plausible numbers (see [`IMPLAUSIBLE_COMMAND_FACTOR`]).

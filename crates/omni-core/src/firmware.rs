@@ -61,7 +61,8 @@ impl<T: Real, const N: usize, const H: usize> Firmware<T, N, H> {
                 estimator.fuse_pose(fix);
             }
             let (x, _) = estimator.state();
-            self.controller.set_pose_estimate(x[0], x[1], estimator.heading());
+            // A non-finite estimate (refused) leaves the controller on its own odometry.
+            self.controller.set_pose_estimate(x[0], x[1], estimator.heading()).ok();
         }
         out
     }

@@ -2,15 +2,22 @@
 //! optional gyro rate, and the frame changes users expect (field-relative commands, a
 //! centre of rotation other than the robot's centre).
 //!
-//! No trigonometric function runs per tick: the heading is kept both as its angle and as
-//! its unit `(cos, sin)` pair ([`Heading`]), turned each tick by the rotation of that tick,
-//! whose sine and cosine come from short series (exact to the last bit for the turn of one
-//! control period); the pair is renormalised by one Newton step, which needs no square
-//! root. The SE(2) coefficients `sin(th)/th` and `(1 - cos th)/th` come from the same
-//! series, which also avoids the cancellation of `1 - cos th` in `f32`.
+//! In `f32` a pose summed from a thousand small steps a second drifts: a step of 0.1 mm
+//! added to a position of 60 m keeps only a few of its bits, and the lost bits have the same
+//! sign tick after tick (0.35 m lost over 60 m driven, before 0.3). So the position and the
+//! heading angle are compensated sums (Kahan): each keeps, beside its value, the part of the
+//! sum below the value's last bit, and adds it back into the next step. The heading's unit
+//! vector `(cos, sin)` ([`Heading`]) is the sine and cosine of that angle, taken each tick in
+//! the working precision ([`crate::real::sin_cos`], single precision for `f32`), so the angle
+//! a user reads and the rotation used for field-relative commands are the same heading to
+//! the last bit. (Before 0.3 the pair was turned by each tick's small rotation without
+//! trigonometry; in `f32` it drifted from the angle, by 1.8e-2 rad in the runs.)
+//! The SE(2) coefficients `sin(th)/th` and `(1 - cos th)/th` of a step come from short
+//! series, which avoids the cancellation of `1 - cos th` in `f32`.
 
 use nalgebra::Vector2;
 
+use crate::error::Error;
 use crate::motion::Twist;
 use crate::real::{self, Real};
 
@@ -28,39 +35,73 @@ pub struct Pose<T> {
     pub heading: T,
 }
 
-/// Wraps an angle to `(-pi, pi]`.
+/// Wraps an angle to `(-pi, pi]`; every finite angle lands there (NaN and the infinities
+/// give NaN).
 #[must_use]
 pub fn wrap_angle<T: Real>(a: T) -> T {
     let (pi, two_pi) = (T::pi(), T::two_pi());
     // One turn either way is the common case (an angle plus a small change): no division.
-    let mut w = if a > pi {
+    let w = if a > pi {
         a - two_pi
     } else if a <= -pi {
         a + two_pi
     } else {
         return a;
     };
-    if w > pi || w <= -pi {
-        w = a - two_pi * ((a + pi) / two_pi).floor();
-        if w <= -pi {
-            w += two_pi;
-        }
+    if w > pi || w <= -pi { wrap_far(a) } else { w }
+}
+
+/// More than a turn away: the exact remainder of `a / 2 pi` (libm's `fmod`), which a
+/// multiple of `2 pi` taken by division and rounding is not for large `a` (1e30 gave
+/// 7.6e22 before 0.3).
+#[cold]
+fn wrap_far<T: Real>(a: T) -> T {
+    let (pi, two_pi) = (T::pi(), T::two_pi());
+    let r = a.real_fmod(two_pi);
+    if r > pi {
+        r - two_pi
+    } else if r <= -pi {
+        r + two_pi
+    } else {
+        r
     }
-    w
+}
+
+/// `2 pi - T::two_pi()`: what the rounded `2 pi` of `T` lacks, so that a heading that wraps
+/// by a turn keeps its compensated sum exact.
+fn two_pi_tail<T: Real>() -> T {
+    // 2 pi - f64's 2 pi.
+    const F64_TAIL: f64 = 2.449_293_598_294_706_4e-16;
+    let rounded: f64 = nalgebra::try_convert(T::two_pi()).unwrap_or(core::f64::consts::TAU);
+    nalgebra::convert((core::f64::consts::TAU - rounded) + F64_TAIL)
+}
+
+/// Zero (serde's default for the parts of a compensated sum that are not stored).
+#[cfg(feature = "serde")]
+fn zero<T: Real>() -> T {
+    T::zero()
 }
 
 /// Above this turn per update (rad) the coefficients come from libm instead of the series.
 const SERIES_LIMIT: f64 = 0.05;
 
 /// `(sin(th)/th, (1 - cos th)/th)`: the coefficients of the SE(2) exponential. Within
-/// `|th| < 0.05` rad (50 rad/s at 1 kHz) by their Taylor series to the ninth power, whose
-/// truncation error (below `1e-21` relative) is far under `f64` rounding; beyond, from libm.
+/// `|th| < 0.05` rad (50 rad/s at 1 kHz) by their Taylor series, to the ninth power in `f64`
+/// (truncation error below `1e-21` relative, far under its rounding) and to the fifth in
+/// `f32` (below `3e-12`); beyond, from libm.
 /// Both are accurate in `f32` too: the series has no cancellation.
 #[must_use]
 pub fn se2_coefficients<T: Real>(th: T) -> (T, T) {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     if th.abs() < c(SERIES_LIMIT) {
         let t2 = th * th;
+        // In single precision (1 + 1e-10 rounds to 1; a constant once compiled) the terms
+        // from t^6 on are below 3e-12 relative, under half a unit: the series to t^4 and t^5.
+        if T::one() + c(1e-10) == T::one() {
+            let a = T::one() - t2 / c(6.0) * (T::one() - t2 / c(20.0));
+            let b = th / c(2.0) * (T::one() - t2 / c(12.0) * (T::one() - t2 / c(30.0)));
+            return (a, b);
+        }
         // sin(t)/t = 1 - t^2/3! + t^4/5! - t^6/7! + t^8/9!
         let a =
             T::one() - t2 / c(6.0) * (T::one() - t2 / c(20.0) * (T::one() - t2 / c(42.0) * (T::one() - t2 / c(72.0))));
@@ -87,22 +128,34 @@ pub fn se2_displacement<T: Real>(twist: &Twist<T>, dt: T) -> (T, T, T) {
     (a * vx - b * vy, b * vx + a * vy, th)
 }
 
-/// A heading as its angle (rad, wrapped to `(-pi, pi]`) and its unit vector
-/// `(cos, sin)`, turned without trigonometry (see the module documentation).
+/// A heading as its angle (rad, wrapped to `(-pi, pi]`, a compensated sum of the turns) and
+/// its unit vector `(cos, sin)` (see the module documentation).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(bound(deserialize = "T: Real + serde::Deserialize<'de>")))]
 pub struct Heading<T> {
     angle: T,
+    /// The sum of the turns below the last bit of `angle`, rad. Not stored: a restored
+    /// heading goes on from its rounded angle.
+    #[cfg_attr(feature = "serde", serde(skip, default = "zero"))]
+    residual: T,
     cos: T,
     sin: T,
+    /// Turns since the heading was made, counting to [`RESYNC_TURNS`].
+    #[cfg_attr(feature = "serde", serde(skip))]
+    turns: u8,
 }
 
+/// Every this many turns the unit vector of a [`Heading`] is taken from its angle afresh (one
+/// sine and cosine, about 60 instructions on a Cortex-M4F, 1 a tick on average).
+pub const RESYNC_TURNS: u8 = 64;
+
 impl<T: Real> Heading<T> {
-    /// The heading `angle` rad (one sine and cosine: not for the hot path).
+    /// The heading `angle` rad.
     pub fn from_angle(angle: T) -> Self {
         let angle = wrap_angle(angle);
         let (sin, cos) = real::sin_cos(angle);
-        Self { angle, cos, sin }
+        Self { angle, residual: T::zero(), cos, sin, turns: 0 }
     }
 
     /// The angle, rad, in `(-pi, pi]`.
@@ -120,22 +173,67 @@ impl<T: Real> Heading<T> {
         self.sin
     }
 
-    /// Turns by `delta` rad, given its coefficients `(a, b) = se2_coefficients(delta)`, so
-    /// that `sin delta = a delta` and `cos delta = 1 - b delta`.
-    pub(crate) fn turn_with(&mut self, delta: T, (a, b): (T, T)) {
-        let (s, c) = (a * delta, T::one() - b * delta);
-        let (cos, sin) = (self.cos * c - self.sin * s, self.sin * c + self.cos * s);
-        // One Newton step towards unit length: 1/sqrt(k) ~ (3 - k)/2 for k near 1.
-        let k = cos * cos + sin * sin;
-        let f = (nalgebra::convert::<f64, T>(3.0) - k) / nalgebra::convert::<f64, T>(2.0);
-        self.cos = cos * f;
-        self.sin = sin * f;
-        self.angle = wrap_angle(self.angle + delta);
+    /// True when the angle and its unit vector are finite numbers.
+    pub fn is_finite(&self) -> bool {
+        self.angle.is_finite() && self.cos.is_finite() && self.sin.is_finite()
     }
 
     /// Turns by `delta` rad.
     pub fn turn(&mut self, delta: T) {
         self.turn_with(delta, se2_coefficients(delta));
+    }
+
+    /// Turns by `delta` rad, given its coefficients `(a, b) = se2_coefficients(delta)`, so
+    /// that `sin delta = a delta` and `cos delta = 1 - b delta`. The angle is a compensated
+    /// sum (Kahan: `residual` carries the bits the rounded sum dropped into the next turn);
+    /// the unit vector is turned by the same rotation without trigonometry, and every
+    /// [`RESYNC_TURNS`] turns taken afresh as the sine and cosine of the angle, so that its
+    /// rounding errors (one unit of 1 a turn, with the same sign turn after turn when the
+    /// rotation is small) cannot carry it away from the angle.
+    pub(crate) fn turn_with(&mut self, delta: T, (a, b): (T, T)) {
+        let step = delta + self.residual;
+        let sum = self.angle + step;
+        self.residual = step - (sum - self.angle);
+        self.angle = sum;
+        if !(sum > -T::pi() && sum <= T::pi()) {
+            self.wrap();
+        }
+        self.turns = self.turns.wrapping_add(1);
+        if self.turns.is_multiple_of(RESYNC_TURNS) {
+            let (sin, cos) = real::sin_cos(self.angle);
+            (self.cos, self.sin) = (cos, sin);
+            return;
+        }
+        let (s, c) = (a * delta, T::one() - b * delta);
+        let (cos, sin) = (self.cos * c - self.sin * s, self.sin * c + self.cos * s);
+        // One Newton step towards unit length: 1/sqrt(k) ~ (3 - k)/2 for k near 1.
+        let k = cos * cos + sin * sin;
+        let f = (nalgebra::convert::<f64, T>(3.0) - k) * nalgebra::convert::<f64, T>(0.5);
+        self.cos = cos * f;
+        self.sin = sin * f;
+    }
+
+    /// Brings the angle back into `(-pi, pi]` after a turn took it out (or NaN in).
+    #[cold]
+    fn wrap(&mut self) {
+        let (pi, two_pi) = (T::pi(), T::two_pi());
+        let a = self.angle;
+        // Within a turn of the range, `a -+ 2 pi` is exact (Sterbenz) and the rest of 2 pi
+        // goes into the residual.
+        if a > pi && a < pi + two_pi {
+            self.angle = a - two_pi;
+            self.residual -= two_pi_tail();
+        } else if a <= -pi && a > -pi - two_pi {
+            self.angle = a + two_pi;
+            self.residual += two_pi_tail();
+        } else {
+            self.angle = wrap_angle(a + self.residual);
+            self.residual = T::zero();
+            return;
+        }
+        let sum = self.angle + self.residual;
+        self.residual -= sum - self.angle;
+        self.angle = wrap_angle(sum);
     }
 
     /// A world-frame vector in the body frame of this heading.
@@ -167,19 +265,53 @@ pub fn about_point<T: Real>(twist: &Twist<T>, center: &Vector2<T>) -> Twist<T> {
 /// Dead reckoning from the estimated body twist, optionally blended with a gyro's rate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Odometry<T: Real> {
+    /// World position, m, a compensated sum of the steps (see the module documentation).
     position: Vector2<T>,
+    /// The sum of the steps below the last bit of `position`, m.
+    residual: Vector2<T>,
     heading: Heading<T>,
     gyro_weight: T,
+}
+
+/// `Ok` for a pose of finite numbers, else the typed error naming the first that is not.
+fn check_pose<T: Real>(x: T, y: T, heading_is_finite: bool) -> Result<(), Error> {
+    for (ok, what) in [(x.is_finite(), "pose.x"), (y.is_finite(), "pose.y"), (heading_is_finite, "pose.heading")] {
+        if !ok {
+            return Err(Error::NonFinite { what, wheel: None });
+        }
+    }
+    Ok(())
 }
 
 impl<T: Real> Odometry<T> {
     /// Starts at `pose`. `gyro_weight` in `[0, 1]` is the share of each update's rotation
     /// taken from the gyro's rate instead of the wheels' (1 trusts the gyro completely, 0
     /// ignores it); values outside are clamped, NaN is taken as 0.
-    pub fn new(pose: Pose<T>, gyro_weight: T) -> Self {
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming `pose.x`, `pose.y` or `pose.heading` when it is NaN or
+    /// infinite.
+    pub fn new(pose: Pose<T>, gyro_weight: T) -> Result<Self, Error> {
+        check_pose(pose.x, pose.y, pose.heading.is_finite())?;
         let w =
             if gyro_weight.is_finite() { real::min(real::max(gyro_weight, T::zero()), T::one()) } else { T::zero() };
-        Self { position: Vector2::new(pose.x, pose.y), heading: Heading::from_angle(pose.heading), gyro_weight: w }
+        Ok(Self {
+            position: Vector2::new(pose.x, pose.y),
+            residual: Vector2::zeros(),
+            heading: Heading::from_angle(pose.heading),
+            gyro_weight: w,
+        })
+    }
+
+    /// Starts at the origin, heading 0 (infallible: the one pose that needs no check).
+    pub fn at_origin(gyro_weight: T) -> Self {
+        let origin = Pose { x: T::zero(), y: T::zero(), heading: T::zero() };
+        Self::new(origin, gyro_weight).unwrap_or(Self {
+            position: Vector2::zeros(),
+            residual: Vector2::zeros(),
+            heading: Heading::from_angle(T::zero()),
+            gyro_weight: T::zero(),
+        })
     }
 
     /// The current pose.
@@ -193,30 +325,44 @@ impl<T: Real> Odometry<T> {
     }
 
     /// Moves the pose to `(x, y)` m with `heading` (no trigonometry).
-    pub fn set(&mut self, x: T, y: T, heading: &Heading<T>) {
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming `pose.x`, `pose.y` or `pose.heading` for a number that is
+    /// not finite (the heading's angle or unit vector); the pose is then unchanged.
+    pub fn set(&mut self, x: T, y: T, heading: &Heading<T>) -> Result<(), Error> {
+        check_pose(x, y, heading.is_finite())?;
         self.position = Vector2::new(x, y);
+        self.residual = Vector2::zeros();
         self.heading = *heading;
+        Ok(())
     }
 
     /// Moves the pose to `pose` (e.g. from a camera fix).
-    pub fn reset(&mut self, pose: Pose<T>) {
-        self.position = Vector2::new(pose.x, pose.y);
-        self.heading = Heading::from_angle(pose.heading);
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming `pose.x`, `pose.y` or `pose.heading` for a number that is
+    /// not finite; the pose is then unchanged.
+    pub fn reset(&mut self, pose: Pose<T>) -> Result<(), Error> {
+        self.set(pose.x, pose.y, &Heading::from_angle(pose.heading))
     }
 
     /// Integrates the body twist over `dt` s (exactly, for a twist held constant over the
     /// interval), the rotation blended with `gyro_rate` (rad/s, counter-clockwise) when given.
+    /// The position is a compensated sum (see the module documentation).
     pub fn update(&mut self, twist: &Twist<T>, dt: T, gyro_rate: Option<T>) {
         let omega = match gyro_rate {
             Some(g) => twist.omega + (g - twist.omega) * self.gyro_weight,
             None => twist.omega,
         };
         let th = omega * dt;
-        let coefficients = se2_coefficients(th);
-        let (a, b) = coefficients;
+        let (a, b) = se2_coefficients(th);
         let (vx, vy) = (twist.vx * dt, twist.vy * dt);
         let body = Vector2::new(a * vx - b * vy, b * vx + a * vy);
-        self.position += self.heading.to_world(&body);
-        self.heading.turn_with(th, coefficients);
+        // Kahan: the step and what the last sum dropped, added; what this sum drops, kept.
+        let step = self.heading.to_world(&body) + self.residual;
+        let sum = self.position + step;
+        self.residual = step - (sum - self.position);
+        self.position = sum;
+        self.heading.turn_with(th, (a, b));
     }
 }

@@ -48,6 +48,8 @@ pub trait Real: RealField + Copy {
     fn real_atan2(self, x: Self) -> Self;
     /// Arc cosine, from libm in this precision.
     fn real_acos(self) -> Self;
+    /// The remainder of `self / m` with the sign of `self`, exact (libm's `fmod`).
+    fn real_fmod(self, m: Self) -> Self;
 }
 
 impl Real for f32 {
@@ -74,6 +76,9 @@ impl Real for f32 {
     fn real_acos(self) -> f32 {
         libm::acosf(self)
     }
+    fn real_fmod(self, m: f32) -> f32 {
+        libm::fmodf(self, m)
+    }
 }
 
 impl Real for f64 {
@@ -95,6 +100,9 @@ impl Real for f64 {
     }
     fn real_acos(self) -> f64 {
         libm::acos(self)
+    }
+    fn real_fmod(self, m: f64) -> f64 {
+        libm::fmod(self, m)
     }
 }
 

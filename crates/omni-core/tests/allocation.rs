@@ -7,8 +7,8 @@ use omni_core::allocation::peak_ratio;
 use omni_core::limits::desaturate;
 use omni_core::odometry::{Heading, about_point, field_to_body, se2_displacement, wrap_angle};
 use omni_core::{
-    Acceleration, AllocationMode, Allocator, DcMotor, Layout, MotionLimits, Odometry, Pid, PidConfig, Pose, Priority,
-    Robot, Twist, TwistLimiter, Wheel, pinv,
+    Acceleration, AllocationMode, Allocator, DcMotor, Layout, MotionLimits, Odometry, Pid, PidConfig, Priority, Robot,
+    Twist, TwistLimiter, Wheel, pinv,
 };
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
@@ -508,8 +508,8 @@ proptest! {
     #[test]
     fn odometry_is_exact(vx in -2.0f64..2.0, vy in -2.0f64..2.0, om in -10.0f64..10.0, steps in 1usize..50) {
         let t = Twist::new(vx, vy, om);
-        let mut a = Odometry::new(Pose::default(), 0.0);
-        let mut b = Odometry::new(Pose::default(), 0.0);
+        let mut a = Odometry::at_origin(0.0);
+        let mut b = Odometry::at_origin(0.0);
         a.update(&t, 0.5, None);
         for _ in 0..steps {
             b.update(&t, 0.5 / steps as f64, None);
@@ -533,10 +533,10 @@ fn odometry_circle_and_frames() {
     let c = about_point(&Twist::new(0.0f64, 0.0, 1.0), &Vector2::new(0.1, 0.0));
     assert!((c.vy + 0.1).abs() < 1e-12 && c.vx.abs() < 1e-12);
     // With gyro weight 1 the rotation comes from the gyro's rate, not the wheels'.
-    let mut o = Odometry::<f64>::new(Pose::default(), 1.0);
+    let mut o = Odometry::<f64>::at_origin(1.0);
     o.update(&Twist::new(0.0, 0.0, 1.0), 0.1, Some(0.3));
     assert!((o.pose().heading - 0.03).abs() < 1e-15);
-    let mut o = Odometry::<f64>::new(Pose::default(), 0.25);
+    let mut o = Odometry::<f64>::at_origin(0.25);
     o.update(&Twist::new(0.0, 0.0, 1.0), 0.1, Some(0.2));
     assert!((o.pose().heading - 0.1 * (0.75 + 0.25 * 0.2)).abs() < 1e-15);
     assert!((wrap_angle(3.5) - (3.5 - std::f64::consts::TAU)).abs() < 1e-12);
@@ -601,10 +601,11 @@ fn heading_pair_stays_exact() {
         );
         assert!(errors.0 < bounds.0 && errors.1 < bounds.1 && errors.2 < bounds.2, "{errors:?} vs {bounds:?}");
     }
-    // Measured: f64 (1.1e-16, 1.8e-13, 1.1e-11); f32 (6.2e-8, 5.6e-5, 7.0e-6): in f32 the
-    // accumulated angle is the less accurate of the two, 0.003 degrees after 1,000 s at 1 kHz.
-    run::<f64>((1e-15, 1e-12, 1e-10));
-    run::<f32>((2e-7, 1e-4, 2e-5));
+    // Before 0.3 (the angle summed plainly, the pair only ever turned): f64 (1.1e-16,
+    // 1.8e-13, 1.1e-11); f32 (6.2e-8, 5.6e-5, 7.0e-6). Now the angle is a compensated sum and
+    // the pair is taken from it every 64 turns (tests/odometry_precision.rs has the bounds).
+    run::<f64>((1e-15, 1e-12, 1e-10)); // the third: the plain f64 sum it is checked against
+    run::<f32>((2e-7, 4e-6, 4e-6));
 }
 
 /// A layout is refused, or it is driven exactly: one conditioning rule for the constructors

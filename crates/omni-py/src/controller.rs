@@ -222,10 +222,11 @@ impl State {
         Ok(out)
     }
 
-    fn reset_pose(&mut self, pose: [f64; 3]) {
-        self.inner.reset_pose(pose);
+    fn reset_pose(&mut self, pose: [f64; 3]) -> Result<()> {
+        self.inner.reset_pose(pose)?;
         self.events.push(POSE);
         self.events.extend(pose);
+        Ok(())
     }
 
     /// A fresh controller for `scenario` with `events` replayed.
@@ -262,7 +263,7 @@ impl State {
                 state.set_healthy(&mask)?;
             } else if tag == POSE {
                 let p = take(3)?;
-                state.reset_pose([p[0], p[1], p[2]]);
+                state.reset_pose([p[0], p[1], p[2]])?;
             } else {
                 return Err(corrupt());
             }
@@ -361,8 +362,7 @@ impl PyController {
     ) -> PyResult<()> {
         Ok(guard(|| {
             let p = crate::angles::pose(py, Some(pose), heading_deg)?.unwrap_or([0.0; 3]);
-            self.lock()?.reset_pose(p);
-            Ok(())
+            self.lock()?.reset_pose(p)
         })?)
     }
 

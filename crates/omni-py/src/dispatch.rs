@@ -312,8 +312,8 @@ pub trait DynController: Send {
     fn set_healthy(&mut self, healthy: &[bool]) -> Result<bool>;
     /// The healthy mask.
     fn healthy(&self) -> Vec<bool>;
-    /// Moves the odometry.
-    fn reset_pose(&mut self, pose: [f64; 3]);
+    /// Moves the odometry (a non-finite pose refused, naming it).
+    fn reset_pose(&mut self, pose: [f64; 3]) -> Result<()>;
     /// The odometry pose.
     fn pose(&self) -> [f64; 3];
     /// The whole state, for equality (derived `Debug`: every field, floats exactly).
@@ -369,8 +369,8 @@ impl<const N: usize> DynController for Controller<f64, N> {
     fn healthy(&self) -> Vec<bool> {
         Controller::healthy(self).to_vec()
     }
-    fn reset_pose(&mut self, pose: [f64; 3]) {
-        Controller::reset_pose(self, Pose { x: pose[0], y: pose[1], heading: pose[2] });
+    fn reset_pose(&mut self, pose: [f64; 3]) -> Result<()> {
+        Ok(Controller::reset_pose(self, Pose { x: pose[0], y: pose[1], heading: pose[2] })?)
     }
     fn pose(&self) -> [f64; 3] {
         let p = Controller::pose(self);

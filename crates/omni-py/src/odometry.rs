@@ -30,8 +30,8 @@ fn weight(obj: Option<&Bound<'_, PyAny>>) -> Result<f64> {
     Ok(w)
 }
 
-fn start(pose: [f64; 3], gyro_weight: f64) -> Odometry<f64> {
-    Odometry::new(Pose { x: pose[0], y: pose[1], heading: pose[2] }, gyro_weight)
+fn start(pose: [f64; 3], gyro_weight: f64) -> Result<Odometry<f64>> {
+    Ok(Odometry::new(Pose { x: pose[0], y: pose[1], heading: pose[2] }, gyro_weight)?)
 }
 
 /// One update, checked: finite inputs and a finite pose after it.
@@ -65,7 +65,7 @@ impl PyOdometry {
     }
 
     fn make(pose: [f64; 3], gyro_weight: f64, events: &[f64]) -> Result<Self> {
-        let mut odometry = start(pose, gyro_weight);
+        let mut odometry = start(pose, gyro_weight)?;
         for e in events.chunks_exact(6) {
             update(&mut odometry, [e[0], e[1], e[2]], e[3], (e[4] > 0.5).then_some(e[5]), None)?;
         }
@@ -147,11 +147,11 @@ impl PyOdometry {
         Ok(guard(|| {
             let p = angles::pose(py, Some(pose), heading_deg)?.unwrap_or([0.0; 3]);
             let mut s = self.lock()?;
-            s.odometry.reset(Pose { x: p[0], y: p[1], heading: p[2] });
+            s.odometry.reset(Pose { x: p[0], y: p[1], heading: p[2] })?;
             // A reset starts the record afresh: the state is the new pose.
             s.start = p;
             s.events.clear();
-            s.odometry = start(p, s.gyro_weight);
+            s.odometry = start(p, s.gyro_weight)?;
             Ok(())
         })?)
     }
@@ -239,7 +239,7 @@ pub fn integrate_odometry<'py>(
             }
             _ => None,
         };
-        let mut o = start(angles::pose(py, pose, heading_deg)?.unwrap_or([0.0; 3]), weight(gyro_weight)?);
+        let mut o = start(angles::pose(py, pose, heading_deg)?.unwrap_or([0.0; 3]), weight(gyro_weight)?)?;
         let mut out = Vec::with_capacity(k * 3);
         for r in 0..k {
             let dt = if one_dt { dts[0] } else { dts[r] };

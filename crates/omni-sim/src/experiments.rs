@@ -135,7 +135,7 @@ pub fn odometry<const N: usize>(
     speeds: &[SVector<f64, N>],
     estimator: impl Fn(&SVector<f64, N>) -> Twist<f64>,
 ) -> (f64, f64, f64) {
-    let mut odo = omni_core::Odometry::new(omni_core::Pose::default(), 0.0);
+    let mut odo = omni_core::Odometry::at_origin(0.0);
     for m in speeds {
         if m.iter().all(|x| x.is_finite()) {
             odo.update(&estimator(m), dt, None);

@@ -7,7 +7,6 @@
 use std::ops::ControlFlow;
 
 use nalgebra::SVector;
-use omni_core::odometry::Pose;
 
 use crate::error::SimError;
 use crate::firmware::{SimFirmware, TickOutput};
@@ -135,7 +134,7 @@ struct Recorder {
 
 impl Recorder {
     fn new<const N: usize>(model: &crate::model::Model<N>) -> Self {
-        Self { odometry: omni_core::Odometry::new(Pose::default(), 0.0), threshold: model.config.slip.threshold }
+        Self { odometry: omni_core::Odometry::at_origin(0.0), threshold: model.config.slip.threshold }
     }
 
     /// Integrates the plain odometry over a finite sample.

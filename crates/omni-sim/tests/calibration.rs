@@ -7,7 +7,7 @@
 //! degrees, and wheel odometry on a different path errs at most a third as much afterwards.
 
 use nalgebra::SVector;
-use omni_core::{Layout, Odometry, Pose};
+use omni_core::{Layout, Odometry};
 use omni_sim::calibrate::calibrate;
 use omni_sim::scenario::{LayoutSpec, MismatchSpec, SegmentSpec};
 use omni_sim::{RunResult, Scenario, run};
@@ -77,7 +77,7 @@ fn measured<const N: usize>(r: &RunResult, k: usize) -> SVector<f64, N> {
 /// Wheel odometry of a run (encoder speeds scaled by `scales`, twist by `layout`) against
 /// the truth: RMS position error, m.
 fn odometry_error<const N: usize>(r: &RunResult, layout: &Layout<f64, N>, scales: &SVector<f64, N>) -> f64 {
-    let mut odo = Odometry::new(Pose::default(), 0.0);
+    let mut odo = Odometry::at_origin(0.0);
     let (x, y) = (r.log.column("x").unwrap(), r.log.column("y").unwrap());
     let mut sum = 0.0;
     for k in 0..x.len() {

@@ -60,9 +60,11 @@ fn per_sample<const N: usize>(layout: Layout<f32, N>) {
     if let Ok(robot) = Robot::with_inertia(layout.clone(), x(2.5), x(0.02)) {
         black_box(robot.forces(&Acceleration::new(x(0.1), x(0.2), x(0.3))));
     }
-    let mut odometry = Odometry::new(Pose { x: x(0.0), y: x(0.0), heading: x(0.1) }, x(0.5));
-    odometry.update(&layout.twist(&m), x(0.001), black_box(Some(x(2.0))));
-    black_box(odometry.pose());
+    if let Ok(mut odometry) = Odometry::new(Pose { x: x(0.0), y: x(0.0), heading: x(0.1) }, x(0.5)) {
+        odometry.update(&layout.twist(&m), x(0.001), black_box(Some(x(2.0))));
+        black_box(odometry.reset(Pose { x: x(1e30), y: x(2.0), heading: x(3e9) })).ok();
+        black_box(odometry.pose());
+    }
     estimation(&layout, &m);
     calibration(&layout, &m);
 }
@@ -107,7 +109,7 @@ fn controller() {
     let measurements = Measurements { wheel_speeds: speeds::<4>(0.1), gyro_rate: black_box(Some(x(1.0))) };
     black_box(c.step(black_box(Some(command)), &measurements, x(0.001)));
     black_box(c.step(black_box(None), &measurements, x(0.001)));
-    c.reset_pose(Pose { x: x(1.0), y: x(2.0), heading: x(3.0) });
+    black_box(c.reset_pose(Pose { x: x(1.0), y: x(2.0), heading: x(3.0) })).ok();
     black_box(c.pose());
 }
 
