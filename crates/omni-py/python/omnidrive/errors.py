@@ -55,6 +55,12 @@ class InternalError(OmniError, RuntimeError):
     any internal panic into this error, so no ``PanicException`` ever reaches Python."""
 
 
+class MissingDependencyError(OmniError, ImportError):
+    """A feature needs an optional package that is not installed (pandas or polars for
+    DataFrames, robotpy-wpimath for the WPILib types); also an :class:`ImportError`. The
+    message names the package and omnidrive's extra that installs it."""
+
+
 class UnitWarning(UserWarning):
     """An angle given in radians that looks like degrees: a whole number from 3 to 360 that is
     not a plausible radian value of its argument (``Layout.symmetric4(5)``, ``Odometry([0, 0,
@@ -74,6 +80,7 @@ __all__ = [
     "ControllerError",
     "InternalError",
     "LayoutError",
+    "MissingDependencyError",
     "NumericOverflowError",
     "OmniError",
     "OutputError",
