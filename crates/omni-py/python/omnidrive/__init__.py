@@ -27,6 +27,7 @@ from ._estimation import (
 )
 from ._core import __version__ as __version__
 from ._faults import Faults
+from ._frames import summaries_to_dataframe
 from ._sim import (
     Replay,
     Scenario,
@@ -98,6 +99,7 @@ __all__ = [
     "scenarios",
     "simulate",
     "simulate_batch",
+    "summaries_to_dataframe",
     "wheel_angular_speed",
     "wiring_self_test",
 ]

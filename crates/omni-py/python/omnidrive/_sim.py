@@ -16,6 +16,7 @@ import numpy as np
 
 from . import _core
 from ._core import Layout, Robot
+from ._frames import Kind, frame
 from .errors import ScenarioError, ScenarioNotFoundError, ShapeError
 from .tables import log_columns, summary_keys
 
@@ -196,16 +197,19 @@ class SimResult:
     """One run: every logged signal as a numpy array (one row per logged controller tick;
     columns in :func:`omnidrive.tables.log_columns`, wheel ``k``'s ending in ``_k``), the
     summary (keys in :func:`omnidrive.tables.summary_keys`; keys a newer simulator adds are
-    kept as they come) and the scenario that ran, with every key.
+    kept as they come), the scenario that ran, with every key, and the dotted keys
+    :func:`simulate_batch` set on its base scenario for this variant (``overrides``; empty for
+    :func:`simulate`).
 
     Results pickle and deep-copy; ``==`` compares every log column (NaN equal to NaN), the
     summary (except ``sim_seconds_per_wall_second``, which measures the machine) and the
-    scenario.
+    scenario (which holds the overrides' effect; ``overrides`` itself is not compared).
     """
 
     log: dict[str, FloatArray]
     summary: dict[str, Any]
     scenario: Scenario = field(repr=False)
+    overrides: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
@@ -219,6 +223,21 @@ class SimResult:
         except KeyError as e:
             raise ShapeError(f"prefix: the log has no per-wheel columns {prefix}_0 ... ({e})") from e
         return np.stack(cols, axis=1)
+
+    def to_dataframe(self, kind: Kind = "pandas") -> Any:
+        """The log as a DataFrame: one row per logged controller tick, one float64 column per
+        log column, named as in :attr:`log` and in its order (``t`` in s, ``x`` in m, ...:
+        units in :func:`omnidrive.tables.log_columns`), its values exactly the log's (a copy:
+        changing one leaves the other as it was).
+
+        ``kind``: ``"pandas"`` (a ``pandas.DataFrame``) or ``"polars"`` (a
+        ``polars.DataFrame``). Without that package:
+        :class:`~omnidrive.errors.MissingDependencyError` (an ``ImportError``)."""
+        columns = {name: np.array(values, dtype=np.float64) for name, values in self.log.items()}
+        lengths = {name: c.shape for name, c in columns.items()}
+        if len(set(lengths.values())) > 1 or any(len(shape) != 1 for shape in lengths.values()):
+            raise ShapeError(f"log: every column must be one-dimensional and equally long, got shapes {lengths}")
+        return frame(columns, kind, "SimResult.to_dataframe")
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, SimResult):
@@ -377,13 +396,15 @@ def simulate_batch(
     core (Rust threads, the interpreter released); with an ``executor`` (a
     ``concurrent.futures.Executor`` of any start method, "fork" included, or a Dask
     distributed ``Client``) it receives chunks of ``chunk_size`` variants. A failing
-    variant's error names its index and overrides."""
+    variant's error names its index and overrides. Each result keeps its variant's overrides
+    (:attr:`SimResult.overrides`); :func:`summaries_to_dataframe` makes the results one table."""
     if isinstance(chunk_size, (bool, np.bool_)) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise ScenarioError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
     chunk_size = int(chunk_size)
     base = _resolve(scenario)
     jsons, labels = [], []
-    for k, v in enumerate(_variants(grid, variants)):
+    overrides = _variants(grid, variants)
+    for k, v in enumerate(overrides):
         label = f"variant {k} {v!r}"
         try:
             jsons.append(json.dumps(_normalize(_set_keys(copy.deepcopy(base), v))))
@@ -391,10 +412,14 @@ def simulate_batch(
             raise ScenarioError(f"{label}: {e}") from e
         labels.append(label)
     if executor is None:
-        return _run_jsons(jsons, labels)
-    starts = range(0, len(jsons), chunk_size)
-    futures = [executor.submit(_run_jsons, jsons[i : i + chunk_size], labels[i : i + chunk_size]) for i in starts]
-    return [r for f in futures for r in f.result()]
+        results = _run_jsons(jsons, labels)
+    else:
+        starts = range(0, len(jsons), chunk_size)
+        futures = [executor.submit(_run_jsons, jsons[i : i + chunk_size], labels[i : i + chunk_size]) for i in starts]
+        results = [r for f in futures for r in f.result()]
+    for r, v in zip(results, overrides):
+        r.overrides = copy.deepcopy(v)
+    return results
 
 
 def fig10(v0: float = 0.8, interval: float | None = 0.001, duration: float = 0.6) -> tuple[FloatArray, FloatArray]:
