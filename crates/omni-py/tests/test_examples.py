@@ -36,7 +36,7 @@ def test_every_example_is_tested() -> None:
     scripts = {p.name for p in EXAMPLES.glob("*.py")}
     assert scripts == {
         "robot_log.py", "five_wheels.py", "sweep.py", "estimate_from_arrays.py", "calibrate_from_arrays.py",
-        "wiring.py", "export.py",
+        "wiring.py", "export.py", "sweep_dataframe.py",
     }
     assert {p.name for p in EXAMPLES.glob("*.ipynb")} == {"tour.ipynb"}
 
@@ -68,6 +68,21 @@ def test_sweep_into_a_table(tmp_path: Path) -> None:
     direct = od.simulate(od.apply_overrides("demo", {"sim.duration": 1.0, "floor.mu": 1.0, "robot.mass": 2.0})).summary
     assert (mu, mass, slips) == (1.0, 2.0, direct["slip_events"])
     assert rms == pytest.approx(direct["tracking_rms"], rel=1e-3) and energy == pytest.approx(direct["energy_j"], rel=1e-3)
+
+
+def test_sweep_into_a_dataframe_and_a_plot(tmp_path: Path) -> None:
+    pytest.importorskip("pandas")
+    pytest.importorskip("matplotlib")
+    out = run("sweep_dataframe.py", "--duration", "1", "--out", "sweep.png", cwd=tmp_path)
+    lines = out.splitlines()
+    assert lines[0] == "floor.mu,robot.mass,tracking_rms,slip_events,energy_j"
+    rows = [numbers(l) for l in lines[1:]]
+    assert [r[:2] for r in rows] == [[mu, m] for mu in (0.3, 0.45, 0.6, 0.8, 1.0) for m in (2.0, 3.0)]
+    # The table's digits are a direct run's summary, exactly (a variant runs as one run does).
+    direct = od.simulate(od.apply_overrides("demo", {"sim.duration": 1.0, "floor.mu": 0.6, "robot.mass": 3.0})).summary
+    assert rows[5][2:] == [direct["tracking_rms"], direct["slip_events"], direct["energy_j"]]
+    png = (tmp_path / "sweep.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
 def test_pose_estimation_from_arrays(tmp_path: Path) -> None:
