@@ -1,7 +1,8 @@
 """omnidrive.wpilib against robotpy-wpimath (WPILib) as the oracle: a layout from a
 MecanumDriveKinematics gives its toWheelSpeeds and toChassisSpeeds for random twists and wheel
 speeds, rectangular and other wheel positions; twists, poses and wheel speeds go to WPILib's
-types and back bit for bit; a body twist moves a pose as WPILib's Pose2d.exp does. Without
+types and back bit for bit; a body twist moves a pose as WPILib's Pose2d.exp does, and a field-frame
+command turns into the body frame as fromFieldRelativeSpeeds does. Without
 robotpy-wpimath every function is a MissingDependencyError naming the package."""
 
 from __future__ import annotations
@@ -182,3 +183,26 @@ def test_without_robotpy_wpimath_every_function_names_the_package(monkeypatch: p
             call()
         assert isinstance(e.value, ImportError) and isinstance(e.value, od.OmniError)
         assert "pip install robotpy-wpimath" in str(e.value) and "omnidrive[wpilib]" in str(e.value)
+
+
+def test_the_controllers_field_frame_is_wpilibs_field_relative_speeds() -> None:
+    """A field-frame command to Controller.step turns into the body frame as WPILib's
+    ChassisSpeeds.fromFieldRelativeSpeeds does with the robot's heading: the first tick's
+    reference is that twist scaled down by the acceleration limit (uniformly: the direction
+    is kept), so the two are parallel with the same sign."""
+    pytest.importorskip("wpimath")
+    from wpimath.geometry import Rotation2d
+    from wpimath.kinematics import ChassisSpeeds
+
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        heading = float(rng.uniform(-math.pi, math.pi))
+        command = rng.normal(size=3) * [0.5, 0.5, 1.0]
+        controller = od.Controller()
+        controller.reset_pose([0.0, 0.0, heading])
+        reference = controller.step(command, [0.0] * 4, 0.001, frame="field").reference
+        body = ChassisSpeeds.fromFieldRelativeSpeeds(wpilib.chassis_speeds_from_twist(command), Rotation2d(heading))
+        want = wpilib.twist_from_chassis_speeds(body)
+        scale = float(np.dot(reference, want) / np.dot(want, want))
+        assert 0 < scale <= 1
+        np.testing.assert_allclose(reference, scale * want, rtol=0, atol=1e-12)

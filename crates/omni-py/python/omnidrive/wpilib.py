@@ -13,6 +13,8 @@ pose                ``Pose2d(x, y, Rotation2d(theta))`` m, rad   ``(x, y, headin
 wheel speeds        ``MecanumDriveWheelSpeeds`` m/s,             rim speeds m/s, ``Layout.mecanum`` order
                     frontLeft, frontRight, rearLeft, rearRight   FL, FR, RL, RR (wheels 0 to 3)
 wheel positions     ``MecanumDriveKinematics(fl, fr, rl, rr)``   ``Layout.positions`` rows 0 to 3
+field-relative      ``ChassisSpeeds.fromFieldRelativeSpeeds``    ``Controller.step(frame="field")``, turned
+                    with the robot's heading                     by the pose's heading the same way
 ==================  ===========================================  ==========================================
 
 A ``Rotation2d`` made from an angle keeps that angle (``Rotation2d(7.0).radians() == 7.0``),
@@ -23,7 +25,9 @@ omnidrive's odometry headings do.
 Each conversion takes one object or a list of them (one twist or a ``(k, 3)`` batch the
 other way) and returns the matching shape. ``tests/test_wpilib_types.py`` checks them with
 WPILib as the oracle: ``toWheelSpeeds`` and ``toChassisSpeeds`` of random twists against
-the layout of :func:`layout_from_kinematics`, for rectangular and other wheel positions.
+the layout of :func:`layout_from_kinematics`, for rectangular and other wheel positions;
+``Pose2d.exp`` against :class:`~omnidrive.Odometry`; ``fromFieldRelativeSpeeds`` against the
+controller's field frame.
 """
 
 from __future__ import annotations
