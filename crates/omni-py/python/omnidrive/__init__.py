@@ -18,6 +18,7 @@ from ._core import Controller, Layout, Odometry, PoseEstimator, Robot, StepResul
 from ._estimation import (
     CalibrationFit,
     EstimatedPath,
+    RobotLog,
     WiringReport,
     analyse_wiring,
     calibrate,
@@ -42,6 +43,8 @@ from ._sim import (
 )
 from ._units import rim_speed, wheel_angular_speed
 from .errors import (
+    BagError,
+    BagNotFoundError,
     CalibrationWarning,
     ControllerError,
     InternalError,
@@ -57,6 +60,8 @@ from .errors import (
 )
 
 __all__ = [
+    "BagError",
+    "BagNotFoundError",
     "CalibrationFit",
     "CalibrationWarning",
     "Controller",
@@ -74,6 +79,7 @@ __all__ = [
     "PoseEstimator",
     "Replay",
     "Robot",
+    "RobotLog",
     "Scenario",
     "ScenarioError",
     "ScenarioNotFoundError",

@@ -23,6 +23,7 @@ from ._sim import (
     _same,
     apply_overrides,
     default_scenario,
+    scenario_for,
     simulate,
 )
 from .errors import CalibrationWarning, ScenarioError, ShapeError
@@ -31,6 +32,7 @@ __all__ = [
     "CalibrationFit",
     "scenario_layout",
     "EstimatedPath",
+    "RobotLog",
     "WiringReport",
     "analyse_wiring",
     "calibrate",
@@ -80,6 +82,46 @@ class EstimatedPath(_ValueEq):
     covariance: FloatArray
 
 
+@dataclass(frozen=True, eq=False)
+class RobotLog(_ValueEq):
+    """A robot's log as :func:`estimate`, :func:`calibrate` and :func:`analyse_wiring` take it
+    (:func:`omnidrive.ros2.read_bag` reads one from a ROS 2 bag), in omnidrive's frames and
+    units (x forward, y left, counter-clockwise positive; rim speeds in m/s along each wheel's
+    drive direction) and in the timing of omni-sim's log (``examples/python/robot_log.py``):
+
+    - ``t`` (k,) s: row k's time, the end of the tick whose start read sample k (the next
+      sample's stamp; the last row one tick after its stamp);
+    - ``stamps`` (k,) s: when sample k was read (the joint state's header stamp);
+    - ``wheel_speeds`` (k, n) m/s, the layout's wheel order (NaN: not measured);
+    - ``gyro`` (k,) rad/s, the yaw rate at ``stamps`` (NaN: none), or None (no IMU);
+    - ``fixes`` (m, 5) rows (t_arrival, x, y, heading, age), m and rad: each delivered on the
+      row with ``t == t_arrival``, captured ``age`` s before that row's sample was read;
+    - ``fix_std`` (m, 3): each fix's standard deviations of x, y (m) and heading (rad);
+    - ``odometry`` (p, 4) rows (stamp, x, y, heading) of a recorded odometry topic, or None;
+    - ``layout``: the robot's nominal :class:`Layout`; ``topics``: which topic gave what.
+
+    ``==`` compares every field, the arrays by value."""
+
+    t: FloatArray
+    stamps: FloatArray
+    wheel_speeds: FloatArray
+    gyro: FloatArray | None
+    fixes: FloatArray
+    fix_std: FloatArray
+    odometry: FloatArray | None
+    layout: Layout
+    topics: dict[str, str]
+
+    @property
+    def pose_std(self) -> tuple[float, float]:
+        """The one (position, heading) standard deviation :meth:`PoseEstimator.run` takes for
+        every fix: the largest of the fixes' (x and y, heading), so that no fix is trusted
+        more than its covariance says. A :class:`ScenarioError` without fixes."""
+        if not len(self.fix_std):
+            raise ScenarioError(f"the log has no pose fixes (topics: {self.topics})")
+        return float(np.max(self.fix_std[:, :2])), float(np.max(self.fix_std[:, 2]))
+
+
 def _log_fixes(log: dict[str, FloatArray]) -> FloatArray | None:
     px = np.asarray(log.get("pose_meas_x", []), dtype=float)
     seen = np.isfinite(px)
@@ -90,7 +132,7 @@ def _log_fixes(log: dict[str, FloatArray]) -> FloatArray | None:
 
 
 def estimate(
-    result: SimResult,
+    result: SimResult | RobotLog,
     *,
     gyro: bool = True,
     fixes: bool = True,
@@ -102,7 +144,18 @@ def estimate(
     noise as their standard deviations). ``settings`` override the estimator's
     (:attr:`PoseEstimator.DEFAULTS`). The log must hold every tick (``sim.log_every = 1``);
     dropped samples (NaN rim speeds, the ``dropped_sample`` fault) and ticks without a gyro
-    rate are left out by the estimator, which still uses the rest and the time."""
+    rate are left out by the estimator, which still uses the rest and the time.
+
+    A :class:`RobotLog` (a robot's bag, :func:`omnidrive.ros2.read_bag`) takes the same path
+    with its layout, arrays and :attr:`RobotLog.pose_std`."""
+    if isinstance(result, RobotLog):
+        est = PoseEstimator(result.layout, **settings)
+        g = result.gyro if gyro else None
+        use = fixes and len(result.fixes) > 0
+        position_std, heading_std = result.pose_std if use else (None, None)
+        out = est.run(result.t, result.wheel_speeds, g, result.fixes if use else None,
+                      position_std=position_std, heading_std=heading_std)
+        return EstimatedPath(result.t, *out)
     log = result.log
     layout = scenario_layout(result.scenario)
     est = PoseEstimator(layout, **settings)
@@ -145,11 +198,11 @@ def _real(value: Any, name: str) -> float:
         raise ShapeError(f"{name}: expected a real number, got {type(value).__name__} {value!r}") from None
 
 
-def _no_arrays(what: str, **arrays: Any) -> None:
+def _no_arrays(what: str, source: object, **arrays: Any) -> None:
     given = [name for name, a in arrays.items() if a is not None]
     if given:
         raise ShapeError(
-            f"{', '.join(given)}: {what} takes them from the SimResult's log"
+            f"{', '.join(given)}: {what} takes them from the {type(source).__name__}"
             " (pass a Layout or a scenario to give arrays)"
         )
 
@@ -160,7 +213,7 @@ def _missing(source: str, **arrays: Any) -> NoReturn:
 
 
 def calibrate(
-    source: SimResult | Layout,
+    source: SimResult | Layout | RobotLog,
     window: float = 1.0,
     *,
     t: npt.ArrayLike | None = None,
@@ -191,6 +244,8 @@ def calibrate(
 
     A SimResult's log gives exactly these arrays (``t``, ``measured_k``, its pose-sensor frames
     with ``t`` as their arrival, ``slip_flag``) and takes the same path.
+    A :class:`RobotLog` (a robot's bag, :func:`omnidrive.ros2.read_bag`) gives its layout and
+    these arrays too (a bag has no slip flags: give ``slipping`` with it, or none are used).
 
     Warns (:class:`~omnidrive.CalibrationWarning`) when the fit cannot be trusted: fewer than
     two windows per wheel were used, or a wheel's standard deviation exceeds both its
@@ -202,14 +257,17 @@ def calibrate(
     tick (all ``ValueError``)."""
     w = _real(window, "window")
     if isinstance(source, SimResult):
-        _no_arrays("calibrate", t=t, wheel_speeds=wheel_speeds, fixes=fixes, slipping=slipping)
+        _no_arrays("calibrate", source, t=t, wheel_speeds=wheel_speeds, fixes=fixes, slipping=slipping)
         out = _core._calibrate_log(json.dumps(source.scenario), source.log, w)
     elif isinstance(source, Layout):
         if t is None or wheel_speeds is None or fixes is None:
             _missing("a Layout", t=t, wheel_speeds=wheel_speeds, fixes=fixes)
         out = _core._calibrate(source, t, wheel_speeds, fixes, slipping, w)
+    elif isinstance(source, RobotLog):
+        _no_arrays("calibrate", source, t=t, wheel_speeds=wheel_speeds, fixes=fixes)
+        out = _core._calibrate(source.layout, source.t, source.wheel_speeds, source.fixes, slipping, w)
     else:
-        raise ScenarioError(f"source: expected an omnidrive.SimResult or Layout, got {type(source).__name__}")
+        raise ScenarioError(f"source: expected an omnidrive.SimResult, Layout or RobotLog, got {type(source).__name__}")
     layout, scales, offsets, rstd, astd, windows, used = out
     fit = CalibrationFit(
         layout, np.asarray(scales), np.asarray(offsets), np.asarray(rstd), np.asarray(astd), windows, used
@@ -311,8 +369,9 @@ def wiring_self_test(scenario: ScenarioLike = None, **overrides: Any) -> WiringR
 
 
 def analyse_wiring(
-    source: SimResult | ScenarioLike,
+    source: SimResult | RobotLog | ScenarioLike,
     *,
+    scenario: ScenarioLike = None,
     t: npt.ArrayLike | None = None,
     wheel_speeds: npt.ArrayLike | None = None,
     gyro: npt.ArrayLike | None = None,
@@ -339,13 +398,24 @@ def analyse_wiring(
     - ``fixes`` (m, 5) rows (t_arrival, x, y, heading, age) or None (no pose sensor: swaps
       are then not reliably named); the newest frame of a row is the firmware's pose.
 
+    A :class:`RobotLog` (a robot's bag, :func:`omnidrive.ros2.read_bag`) gives these arrays,
+    and ``scenario`` (None: the default robot) the model, with the log's layout in place of
+    the scenario's (:func:`scenario_for`).
+
     Raises :class:`ScenarioError` for a run without the self-test, one not logged every tick,
     or a log that ends before the test is done; :class:`ShapeError` for wrong shapes or
     values of the arrays (all ``ValueError``)."""
     if isinstance(source, SimResult):
-        _no_arrays("analyse_wiring", t=t, wheel_speeds=wheel_speeds, gyro=gyro, fixes=fixes)
+        _no_arrays("analyse_wiring", source, t=t, wheel_speeds=wheel_speeds, gyro=gyro, fixes=fixes)
         out = _core._analyse_wiring_log(json.dumps(source.scenario), source.log)
+    elif isinstance(source, RobotLog):
+        _no_arrays("analyse_wiring", source, t=t, wheel_speeds=wheel_speeds, gyro=gyro, fixes=fixes)
+        model = scenario_for(source.layout, base=default_scenario(demo=False) if scenario is None else scenario)
+        fixes_or_none = source.fixes if len(source.fixes) else None
+        out = _core._analyse_wiring(json.dumps(model), source.t, source.wheel_speeds, source.gyro, fixes_or_none)
     else:
+        if scenario is not None:
+            raise ScenarioError("scenario: only with a RobotLog (the scenario is the source otherwise)")
         if t is None or wheel_speeds is None:
             _missing("a scenario", t=t, wheel_speeds=wheel_speeds)
         s = default_scenario(demo=False) if source is None else _resolve(source)

@@ -46,6 +46,17 @@ class ParamsNotFoundError(FileNotFoundError, LayoutError):
     """A ROS 2 parameter file that does not exist (also a :class:`FileNotFoundError`)."""
 
 
+class BagError(OmniError, ValueError):
+    """A ROS 2 bag that cannot be read as a robot's log (:func:`omnidrive.ros2.read_bag`): a
+    topic it does not have or of another type, a wheel joint missing from a joint state,
+    header stamps that do not increase, a pose without a usable covariance; the message names
+    the topic or the joint."""
+
+
+class BagNotFoundError(FileNotFoundError, BagError):
+    """A ROS 2 bag that does not exist (also a :class:`FileNotFoundError`)."""
+
+
 class OutputError(OSError, OmniError):
     """A file omnidrive was asked to write could not be written (also an :class:`OSError`)."""
 
@@ -70,6 +81,8 @@ class CalibrationWarning(UserWarning):
 
 
 __all__ = [
+    "BagError",
+    "BagNotFoundError",
     "CalibrationWarning",
     "ControllerError",
     "InternalError",

@@ -38,6 +38,8 @@ from typing import Any, Mapping
 from ._core import Layout
 from .errors import LayoutError, ParamsNotFoundError
 
+__all__ = ["Ros2Drive", "read_params"]
+
 MECANUM = "mecanum_drive_controller"
 OMNI = "omni_wheel_drive_controller"
 
@@ -56,6 +58,13 @@ class Ros2Drive:
     joint_names: tuple[str, ...]
     #: ``ros_order[j]`` is the layout's wheel that ROS's j-th command drives.
     ros_order: tuple[int, ...]
+    #: Per wheel (the layout's order), the sign that turns a joint's rad/s into the layout's
+    #: positive rim direction: ``s_i = signs[i] * wheel_radius * joint_velocity_i``. Both
+    #: controllers' positive joint velocity is the layout's positive direction (+1 for every
+    #: wheel); neither has a per-wheel inversion parameter (a motor wired backwards is the
+    #: hardware interface's business), so a robot whose joint states report a wheel reversed
+    #: gives :func:`read_bag` its own ``signs``.
+    signs: tuple[float, ...]
 
 
 def _load(source: str | os.PathLike[str] | Mapping[str, Any]) -> Mapping[str, Any]:
@@ -142,7 +151,7 @@ def _mecanum(params: Mapping[str, Any], where: str) -> Ros2Drive:
         positions = [(c * (px - ox) - s * (py - oy), s * (px - ox) + c * (py - oy)) for _, px, py, _ in corners]
         rollers = [sign * math.pi / 4 for _, _, _, sign in corners]
         layout = Layout.from_wheels(positions, [-th] * 4, rollers)
-    return Ros2Drive(MECANUM, layout, r, names, (0, 1, 3, 2))
+    return Ros2Drive(MECANUM, layout, r, names, (0, 1, 3, 2), (1.0,) * 4)
 
 
 def _omni(params: Mapping[str, Any], where: str) -> Ros2Drive:
@@ -158,7 +167,7 @@ def _omni(params: Mapping[str, Any], where: str) -> Ros2Drive:
     th = [offset + 2.0 * math.pi * i / n for i in range(n)]
     positions = [(big_r * math.cos(t), big_r * math.sin(t)) for t in th]
     layout = Layout.from_wheels(positions, [t - math.pi / 2 for t in th], 0.0)
-    return Ros2Drive(OMNI, layout, r, tuple(names), tuple(range(n)))
+    return Ros2Drive(OMNI, layout, r, tuple(names), tuple(range(n)), (1.0,) * n)
 
 
 def read_params(source: str | os.PathLike[str] | Mapping[str, Any], controller: str | None = None) -> Ros2Drive:
