@@ -308,6 +308,34 @@ class SimResult:
         time in nanoseconds)."""
         _core.write_mcap(os.fspath(path), *self._export_args())
 
+    def to_rosbag(self, path: str | os.PathLike[str]) -> None:
+        """Writes the run as a ROS 2 bag: a new rosbag2 folder ``path`` (MCAP storage, CDR
+        messages under standard types, its ``metadata.yaml``; ``ros2 bag info`` and ``rosbags``
+        read it) that :func:`omnidrive.ros2.read_bag` reads back (joints ``wheel_0`` ...,
+        the layout :func:`omnidrive.scenario_layout`, the scenario's ``robot.wheel_radius``).
+        Times are the simulated time in nanoseconds. Topics:
+
+        - ``/joint_states`` (``sensor_msgs/JointState``): the encoders' wheel speeds (rad/s),
+          stamped when read, at the start of each tick; ``/truth/joint_states``: the true ones
+          at its end;
+        - ``/imu`` (``sensor_msgs/Imu``, with a gyro): its yaw rate, stamped when read;
+        - ``/pose`` (``geometry_msgs/PoseWithCovarianceStamped``, with the pose sensor): each
+          frame stamped when captured and received when the firmware got it, its covariance
+          the sensor's noise; ``/truth/pose`` (``geometry_msgs/PoseStamped``) the true pose;
+        - ``/estimate/odometry`` (``nav_msgs/Odometry``): the firmware's pose and twist
+          estimate with the estimator's variances; ``/odometry/wheel``: plain wheel odometry
+          (pose only, twist NaN);
+        - ``/cmd_vel`` (``geometry_msgs/TwistStamped``): the command in the body frame;
+        - ``/tf`` (``tf2_msgs/TFMessage``): world -> base_link, the true pose;
+        - ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): the slip monitor, the fault
+          flags and the motors' health, on every change and every 0.1 s.
+
+        Needs ``rosbags`` (omnidrive's ``ros2`` extra). An existing ``path`` is an
+        :class:`~omnidrive.OutputError` (a bag is a new folder)."""
+        from .rosbag import write_bag
+
+        write_bag(self, path)
+
 
 @dataclass(frozen=True)
 class Replay:

@@ -25,6 +25,9 @@ Two controllers are understood, with their parameters as ros2_controllers docume
 A parameter file is the YAML a launch file loads: ``<controller>: {ros__parameters: {...}}``
 (any nesting of namespaces and ``/**`` wildcards); a dict may be that or the parameters
 themselves. Reading YAML needs PyYAML (``pip install pyyaml``: omnidrive's ``ros2`` extra).
+
+:func:`read_bag` (from :mod:`omnidrive.rosbag`) reads a robot's ROS 2 bag into a
+:class:`~omnidrive.RobotLog`, the wheel joints mapped by these parameters.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from typing import Any, Mapping
 from ._core import Layout
 from .errors import LayoutError, ParamsNotFoundError
 
-__all__ = ["Ros2Drive", "read_params"]
+__all__ = ["Ros2Drive", "read_bag", "read_params"]
 
 MECANUM = "mecanum_drive_controller"
 OMNI = "omni_wheel_drive_controller"
@@ -187,3 +190,6 @@ def read_params(source: str | os.PathLike[str] | Mapping[str, Any], controller: 
     where, params, kind = drives[0]
     where = where or "parameters"
     return _mecanum(params, where) if kind == MECANUM else _omni(params, where)
+
+
+from .rosbag import read_bag  # noqa: E402 - rosbag imports this module's Ros2Drive lazily
