@@ -196,7 +196,7 @@ def read_bag(
                 return [(ts, reader.deserialize(raw, c.msgtype)) for c, ts, raw in reader.messages(connections=conns)]
 
             read = {role: messages(topic) for role, topic in topics.items()}
-    except (rb.highlevel.AnyReaderError, rb.rosbag2.ReaderError) as e:
+    except (rb.highlevel.AnyReaderError, rb.rosbag2.ReaderError, FileNotFoundError) as e:
         raise BagError(f"{os.fspath(path)}: not a readable ROS 2 bag ({e})") from e
 
     stamps, speeds = _wheel_speeds(joint_states, read["joint_states"], names)
