@@ -315,6 +315,10 @@ def test_the_imu_is_interpolated_to_the_joint_states_stamps(tmp_path: Path) -> N
     np.testing.assert_allclose(log.gyro[inside], np.interp(at[inside], imu_ns, rates), rtol=1e-12)
     assert np.isnan(log.gyro[~inside]).all() and (~inside).sum() > 4
     np.testing.assert_allclose(log.wheel_speeds, np.tile([0.05, 0.1, 0.15], (39, 1)), rtol=1e-15)
+    # One IMU sample: the gyro only at its own stamp.
+    one = write(tmp_path / "one_imu", msgs[:39] + [("/imu", joint_ns[5], imu(joint_ns[5], 0.25))])
+    gyro = ros2.read_bag(one, layout=od.Layout.regular(3, 0.1), joints=["a", "b", "c"], wheel_radius=0.05).gyro
+    assert gyro is not None and gyro[5] == 0.25 and np.isnan(np.delete(gyro, 5)).all()
 
 
 def small_bag(tmp_path: Path, joints: list[list[str]] | None = None, stamps: list[int] | None = None,
@@ -404,8 +408,9 @@ def test_bad_arguments_and_paths(tmp_path: Path) -> None:
         ros2.read_bag(path, joints=["a", "b", "c"])
     with pytest.raises(od.LayoutError, match="joints: expected 3 joint names"):
         ros2.read_bag(path, layout=od.Layout.regular(3, 0.1), joints=["a", "b"], wheel_radius=0.05)
-    with pytest.raises(od.LayoutError, match="wheel_radius: must be a positive"):
-        ros2.read_bag(path, layout=od.Layout.regular(3, 0.1), joints=["a", "b", "c"], wheel_radius=0.0)
+    for bad in (0.0, "0.05", True, math.inf):
+        with pytest.raises(od.LayoutError, match="wheel_radius: must be a positive"):
+            ros2.read_bag(path, layout=od.Layout.regular(3, 0.1), joints=["a", "b", "c"], wheel_radius=bad)
     log = read_small(path)
     with pytest.raises(od.ScenarioError, match="no pose fixes"):
         _ = log.pose_std

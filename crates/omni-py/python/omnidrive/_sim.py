@@ -310,8 +310,8 @@ class SimResult:
 
     def to_rosbag(self, path: str | os.PathLike[str]) -> None:
         """Writes the run as a ROS 2 bag: a new rosbag2 folder ``path`` (MCAP storage, CDR
-        messages under standard types, its ``metadata.yaml``; ``ros2 bag info`` and ``rosbags``
-        read it) that :func:`omnidrive.ros2.read_bag` reads back (joints ``wheel_0`` ...,
+        messages under standard types, its ``metadata.yaml``: what ``ros2 bag info`` reads,
+        tested with ``rosbags``' reader) that :func:`omnidrive.ros2.read_bag` reads back (joints ``wheel_0`` ...,
         the layout :func:`omnidrive.scenario_layout`, the scenario's ``robot.wheel_radius``).
         Times are the simulated time in nanoseconds. Topics:
 
@@ -330,8 +330,10 @@ class SimResult:
         - ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): the slip monitor, the fault
           flags and the motors' health, on every change and every 0.1 s.
 
-        Needs ``rosbags`` (omnidrive's ``ros2`` extra). An existing ``path`` is an
-        :class:`~omnidrive.OutputError` (a bag is a new folder)."""
+        A sample's stamp is its row's time less one controller tick, so ``read_bag``'s timing
+        holds for a log of every tick (``sim.log_every = 1``, as ``estimate`` and
+        ``calibrate`` need). Needs ``rosbags`` (omnidrive's ``ros2`` extra). An existing
+        ``path`` is an :class:`~omnidrive.OutputError` (a bag is a new folder)."""
         from .rosbag import write_bag
 
         write_bag(self, path)

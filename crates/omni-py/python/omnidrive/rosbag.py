@@ -33,7 +33,6 @@ from .errors import BagError, BagNotFoundError, LayoutError, OutputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ._sim import FloatArray, SimResult
-    from .ros2 import Ros2Drive
 
 __all__ = ["read_bag", "write_bag"]
 
@@ -117,8 +116,8 @@ def _drive(
     names = (joints,) if isinstance(joints, str) else tuple(joints)
     if len(names) != layout.n or not all(isinstance(j, str) for j in names):
         raise LayoutError(f"joints: expected {layout.n} joint names (the layout's wheels, in order), got {joints!r}")
-    r = float(wheel_radius)
-    if not (math.isfinite(r) and r > 0):
+    r = float(wheel_radius) if isinstance(wheel_radius, (int, float, np.number)) else math.nan
+    if isinstance(wheel_radius, bool) or not (math.isfinite(r) and r > 0):
         raise LayoutError(f"wheel_radius: must be a positive number of metres, got {wheel_radius!r}")
     return layout, names, r, (1.0,) * layout.n
 
@@ -244,14 +243,13 @@ def _gyro(topic: str, msgs: list[tuple[int, Any]], at: npt.NDArray[np.int64]) ->
     _increasing(topic, stamps)
     s = np.asarray(stamps, dtype=np.int64)
     z = np.array([float(m.angular_velocity.z) for _, m in msgs])
-    j = np.clip(np.searchsorted(s, at), 1, max(len(s) - 1, 1))
     out = np.full(len(at), np.nan)
     exact = np.isin(at, s)
     out[exact] = z[np.searchsorted(s, at[exact])]
     inside = ~exact & (at > s[0]) & (at < s[-1])
-    lo, hi = s[j - 1][inside], s[j][inside]
-    w = (at[inside] - lo) / (hi - lo)
-    out[inside] = (1 - w) * z[j - 1][inside] + w * z[j][inside]
+    j = np.searchsorted(s, at[inside])  # s[j - 1] < at < s[j]
+    w = (at[inside] - s[j - 1]) / (s[j] - s[j - 1])
+    out[inside] = (1 - w) * z[j - 1] + w * z[j]
     return out
 
 
