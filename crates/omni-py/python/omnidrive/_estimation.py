@@ -198,11 +198,15 @@ def _real(value: Any, name: str) -> float:
         raise ShapeError(f"{name}: expected a real number, got {type(value).__name__} {value!r}") from None
 
 
+def _source_name(source: object) -> str:
+    return "SimResult's log" if isinstance(source, SimResult) else type(source).__name__
+
+
 def _no_arrays(what: str, source: object, **arrays: Any) -> None:
     given = [name for name, a in arrays.items() if a is not None]
     if given:
         raise ShapeError(
-            f"{', '.join(given)}: {what} takes them from the {type(source).__name__}"
+            f"{', '.join(given)}: {what} takes them from the {_source_name(source)}"
             " (pass a Layout or a scenario to give arrays)"
         )
 
@@ -267,7 +271,7 @@ def calibrate(
         _no_arrays("calibrate", source, t=t, wheel_speeds=wheel_speeds, fixes=fixes)
         out = _core._calibrate(source.layout, source.t, source.wheel_speeds, source.fixes, slipping, w)
     else:
-        raise ScenarioError(f"source: expected an omnidrive.SimResult, Layout or RobotLog, got {type(source).__name__}")
+        raise ScenarioError(f"source: expected an omnidrive.SimResult or Layout, or a RobotLog, got {type(source).__name__}")
     layout, scales, offsets, rstd, astd, windows, used = out
     fit = CalibrationFit(
         layout, np.asarray(scales), np.asarray(offsets), np.asarray(rstd), np.asarray(astd), windows, used
