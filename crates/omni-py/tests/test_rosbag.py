@@ -11,6 +11,7 @@ and read back into the estimate and calibration of the run's own arrays."""
 from __future__ import annotations
 
 import math
+import pickle
 import warnings
 from pathlib import Path
 from typing import Any
@@ -192,6 +193,9 @@ def test_a_robots_bag_reads_back_into_the_arrays_that_went_in(hand_written_bag: 
     np.testing.assert_allclose(log.fix_std, np.tile([POSITION_STD, POSITION_STD, HEADING_STD], (len(log.fixes), 1)),
                                rtol=1e-15)
     assert log.pose_std == pytest.approx((POSITION_STD, HEADING_STD), rel=1e-15)
+    # A value: equal to a second reading, and through pickle.
+    assert log == ros2.read_bag(path, params=ros2.read_params(PARAMS), signs=SIGNS, pose="/camera/pose")
+    assert pickle.loads(pickle.dumps(log)) == log
     # Without the sign the reversed joint would read backwards.
     flipped = ros2.read_bag(path, params=PARAMS, pose="/camera/pose")
     np.testing.assert_allclose(flipped.wheel_speeds[:, 3], -a["wheel_speeds"][:, 3], rtol=1e-15, atol=1e-15)
@@ -257,6 +261,11 @@ def test_a_simulated_runs_bag_passes_rosbags_reader(sim_bag: Any) -> None:
     r = result.scenario["robot"]["wheel_radius"]
     np.testing.assert_allclose(last["/truth/joint_states"].velocity * r, result.wheel("rim")[-1], rtol=1e-15)
     assert [s.name for s in last["/diagnostics"].status] == ["omni/slip", "omni/faults", "omni/motors"]
+    # nav_msgs/Odometry as the pose: the estimate, each row's delivered with the next sample.
+    est = read_sim_bag(path, result, pose="/estimate/odometry").fixes
+    assert len(est) == k - 1
+    np.testing.assert_array_equal(est[:, 1], log["est_x"][:-1])
+    np.testing.assert_allclose(est[:, 0], log["t"][1:], rtol=0, atol=1e-12)
 
 
 def test_a_simulated_runs_bag_gives_the_runs_estimate_and_calibration(sim_bag: Any) -> None:
