@@ -325,6 +325,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
     /// [`Error::NonFinite`] naming the part of a snapshot that holds a NaN or an infinity
     /// where none can be (`"snapshot.state"`, `"snapshot.covariance"`, `"snapshot.heading"`,
     /// `"snapshot.history"`), [`Error::OutOfRange`] for a heading that is not a unit vector
+    /// (or whose compensated sum holds more than 1e-6 rad below the angle's last bit)
     /// or a history index beyond `H`. The estimator is unchanged then.
     pub fn restore(&mut self, snapshot: &EstimatorSnapshot<T, N, H>) -> Result<(), Error> {
         let s = snapshot;
@@ -343,7 +344,9 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             return Err(out_of_range("snapshot.covariance"));
         }
         let (cos, sin) = (s.heading.cos(), s.heading.sin());
-        check(s.heading.angle().is_finite() && cos.is_finite() && sin.is_finite(), "snapshot.heading")?;
+        check(s.heading.is_finite(), "snapshot.heading")?;
+        // The compensated sum's residual is below a unit of the angle (2.4e-7 rad in f32).
+        in_range(s.heading.residual(), "snapshot.heading", -1e-6, 1e-6)?;
         in_range(cos * cos + sin * sin, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
         // The angle and its unit vector tell the same heading (f32 odometry lets them part
         // by up to about 2e-2 rad over long runs; a pickle that disagrees by more is corrupt).

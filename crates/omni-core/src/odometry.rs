@@ -76,12 +76,6 @@ fn two_pi_tail<T: Real>() -> T {
     nalgebra::convert((core::f64::consts::TAU - rounded) + F64_TAIL)
 }
 
-/// Zero (serde's default for the parts of a compensated sum that are not stored).
-#[cfg(feature = "serde")]
-fn zero<T: Real>() -> T {
-    T::zero()
-}
-
 /// Above this turn per update (rad) the coefficients come from libm instead of the series.
 const SERIES_LIMIT: f64 = 0.05;
 
@@ -132,17 +126,13 @@ pub fn se2_displacement<T: Real>(twist: &Twist<T>, dt: T) -> (T, T, T) {
 /// its unit vector `(cos, sin)` (see the module documentation).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(bound(deserialize = "T: Real + serde::Deserialize<'de>")))]
 pub struct Heading<T> {
     angle: T,
-    /// The sum of the turns below the last bit of `angle`, rad. Not stored: a restored
-    /// heading goes on from its rounded angle.
-    #[cfg_attr(feature = "serde", serde(skip, default = "zero"))]
+    /// The sum of the turns below the last bit of `angle`, rad.
     residual: T,
     cos: T,
     sin: T,
     /// Turns since the heading was made, counting to [`RESYNC_TURNS`].
-    #[cfg_attr(feature = "serde", serde(skip))]
     turns: u8,
 }
 
@@ -173,9 +163,15 @@ impl<T: Real> Heading<T> {
         self.sin
     }
 
-    /// True when the angle and its unit vector are finite numbers.
+    /// What the summed turns hold below the last bit of the angle, rad (half a unit of the
+    /// angle at most, after a turn).
+    pub fn residual(&self) -> T {
+        self.residual
+    }
+
+    /// True when the angle, its residual and its unit vector are finite numbers.
     pub fn is_finite(&self) -> bool {
-        self.angle.is_finite() && self.cos.is_finite() && self.sin.is_finite()
+        self.angle.is_finite() && self.residual.is_finite() && self.cos.is_finite() && self.sin.is_finite()
     }
 
     /// Turns by `delta` rad.

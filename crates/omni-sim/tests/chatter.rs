@@ -7,17 +7,7 @@
 
 use omni_sim::{Scenario, run};
 
-fn scenarios() -> Vec<(String, Scenario)> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    let mut out: Vec<(String, Scenario)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), Scenario::load(&p).unwrap()))
-        .collect();
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    out
-}
+mod common;
 
 /// (mean chatter, worst chatter, tracking RMS) of a run.
 fn figures(s: &Scenario) -> (f64, f64, f64) {
@@ -33,7 +23,7 @@ fn figures(s: &Scenario) -> (f64, f64, f64) {
 /// on the code before the observer (or with it off), whose chatter is above 0.3 N.
 #[test]
 fn the_observer_stops_the_force_chatter_of_motor_failure_without_losing_tracking() {
-    let (_, shipped) = scenarios().into_iter().find(|(n, _)| n == "motor_failure.toml").unwrap();
+    let (_, shipped) = common::shipped_scenarios().into_iter().find(|(n, _)| n == "motor_failure.toml").unwrap();
     let mut before = shipped.clone();
     before.controller.observer_time_constant = 0.0;
     let (mean, worst, tracking) = figures(&shipped);
@@ -55,7 +45,7 @@ fn the_observer_stops_the_force_chatter_of_motor_failure_without_losing_tracking
 fn every_shipped_scenario_chatters_less_and_tracks_as_well() {
     let mut failures = Vec::new();
     let mut no_cruise = Vec::new();
-    for (name, shipped) in scenarios() {
+    for (name, shipped) in common::shipped_scenarios() {
         let mut before = shipped.clone();
         before.controller.observer_time_constant = 0.0;
         let (mean, worst, tracking) = figures(&shipped);

@@ -4,17 +4,7 @@
 use omni_sim::scenario::FaultKind;
 use omni_sim::{Scenario, run};
 
-fn scenarios() -> Vec<(String, Scenario)> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    let mut out: Vec<(String, Scenario)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), Scenario::load(&p).unwrap()))
-        .collect();
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    out
-}
+mod common;
 
 /// The wheels the firmware dropped although their motors worked.
 fn healthy_dropped(r: &omni_sim::RunResult, n: usize) -> Vec<usize> {
@@ -29,7 +19,7 @@ fn healthy_dropped(r: &omni_sim::RunResult, n: usize) -> Vec<usize> {
 
 #[test]
 fn no_healthy_motor_is_dropped_in_any_shipped_scenario() {
-    for (name, s) in scenarios() {
+    for (name, s) in common::shipped_scenarios() {
         let r = run(&s, &mut |_| {}).unwrap();
         assert!(healthy_dropped(&r, r.summary.wheels).is_empty(), "{name}: a healthy motor was dropped");
     }
@@ -58,7 +48,7 @@ fn no_healthy_motor_is_dropped_in_any_shipped_scenario() {
 /// the same).
 #[test]
 fn a_lost_motor_is_found_without_being_told() {
-    let (_, base) = scenarios().into_iter().find(|(n, _)| n == "motor_failure.toml").unwrap();
+    let (_, base) = common::shipped_scenarios().into_iter().find(|(n, _)| n == "motor_failure.toml").unwrap();
     let starts = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0];
     let mut latencies = Vec::new();
     for wheel in 0..4 {

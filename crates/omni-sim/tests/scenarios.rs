@@ -5,6 +5,8 @@
 
 use omni_sim::{Scenario, run};
 
+mod common;
+
 fn close(got: f64, text: &str) -> bool {
     let want: f64 = text.parse().unwrap();
     let decimals = text.split('.').nth(1).map_or(0, str::len) as i32;
@@ -21,11 +23,7 @@ fn every_shipped_scenario_gives_the_documented_figures() {
         .filter(|l| l.starts_with("| `"))
         .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
         .collect();
-    let shipped = std::fs::read_dir(root.join("scenarios"))
-        .unwrap()
-        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "toml"))
-        .count();
-    assert_eq!(rows.len(), shipped, "one row per shipped scenario");
+    assert_eq!(rows.len(), common::shipped_scenarios().len(), "one row per shipped scenario");
     for row in rows {
         let file = row[0].trim_matches('`');
         let r = run(&Scenario::load(&root.join("scenarios").join(file)).unwrap(), &mut |_| {}).unwrap();

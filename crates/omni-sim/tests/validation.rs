@@ -10,6 +10,8 @@ use omni_sim::plant::{Input, Plant, WheelFaults};
 use omni_sim::scenario::{FaultKind, FaultSpec, SegmentSpec};
 use omni_sim::{Scenario, run};
 
+mod common;
+
 fn frictionless_motors(p: &mut omni_sim::plant::Params<4>) {
     for d in &mut p.drives {
         d.viscous_friction = 0.0;
@@ -222,15 +224,7 @@ fn scenario_files() {
     assert!(err.contains("line 4") && err.contains("mas"), "{err}");
     let err = Scenario::from_toml("[robot.layout]\nkind = \"triangle\"\n").unwrap_err().to_string();
     assert!(err.contains("line"), "{err}");
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    let mut n = 0;
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            Scenario::load(&path).unwrap();
-            n += 1;
-        }
-    }
+    let n = common::shipped_scenarios().len();
     assert!(n >= 4, "shipped scenarios: {n}");
     // The demo round-trips through TOML.
     let text = toml::to_string(&Scenario::demo()).unwrap();
@@ -486,11 +480,5 @@ fn bad_values_are_refused_with_their_line_and_column() {
     s.command.waypoints = vec![omni_sim::scenario::WaypointSpec { x: 1.0, y: 0.0, heading_deg: 0.0 }];
     assert!(run(&s, &mut |_| {}).unwrap_err().to_string().contains("command.speed"));
     // Every shipped scenario still loads.
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "toml") {
-            Scenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-        }
-    }
+    assert!(!common::shipped_scenarios().is_empty());
 }
