@@ -81,3 +81,18 @@ def test_huge_numbers_are_printed_short_in_messages() -> None:
     with pytest.raises(od.LayoutError) as layout:
         od.Layout.symmetric4(1e308)
     assert "phi" in str(layout.value) and not re.search(r"\d{20}", str(layout.value)), str(layout.value)
+
+
+@pytest.mark.parametrize("pose", [[math.nan, 0.0, 0.0], [0.0, math.inf, 0.0], [0.0, 0.0, math.nan], [0.0, 0.0, -math.inf]])
+def test_a_pose_that_is_not_finite_is_refused_and_changes_nothing(pose) -> None:  # type: ignore[no-untyped-def]
+    # Refused at the argument (ShapeError), and by omni-core's setters beneath since 0.3.
+    c = od.Controller()
+    c.reset_pose([0.5, -0.25, 1.0])
+    with pytest.raises(ValueError, match="pose"):
+        c.reset_pose(pose)
+    assert list(c.pose) == pytest.approx([0.5, -0.25, 1.0])
+    o = od.Odometry()
+    o.reset([0.5, -0.25, 1.0])
+    with pytest.raises(ValueError, match="pose"):
+        o.reset(pose)
+    assert list(o.pose) == pytest.approx([0.5, -0.25, 1.0])
