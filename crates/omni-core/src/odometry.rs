@@ -259,7 +259,15 @@ pub fn about_point<T: Real>(twist: &Twist<T>, center: &Vector2<T>) -> Twist<T> {
 }
 
 /// Dead reckoning from the estimated body twist, optionally blended with a gyro's rate.
+///
+/// With the `serde` feature it serialises whole (a fixed size); check one read back from
+/// storage with [`Odometry::check`].
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(serialize = "T: serde::Serialize", deserialize = "T: serde::Deserialize<'de>"))
+)]
 pub struct Odometry<T: Real> {
     /// World position, m, a compensated sum of the steps (see the module documentation).
     position: Vector2<T>,
@@ -313,6 +321,42 @@ impl<T: Real> Odometry<T> {
     /// The current pose.
     pub fn pose(&self) -> Pose<T> {
         Pose { x: self.position.x, y: self.position.y, heading: self.heading.angle() }
+    }
+
+    /// Checks an odometry read back from storage (a pickle, a file) for what no odometry
+    /// could hold: a position that is not finite, compensated sums that hold more than a
+    /// unit below their values' last bits, a heading whose unit vector is not of unit length
+    /// or tells another angle (by more than 1e-3 rad), a gyro weight outside `[0, 1]`.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] (`pose.x`, `pose.y`, `pose.heading`) or [`Error::OutOfRange`]
+    /// (`odometry.residual`, `odometry.heading`, `odometry.gyro_weight`) for the first found.
+    pub fn check(&self) -> Result<(), Error> {
+        let h = &self.heading;
+        check_pose(self.position.x, self.position.y, h.is_finite())?;
+        let out = |what, min, max| Error::OutOfRange { what, wheel: None, min, max };
+        let unit = |x: T| x.abs() * nalgebra::convert::<f64, T>(1e-6);
+        let residual_ok = self.residual.x.abs() <= unit(self.position.x) + nalgebra::convert::<f64, T>(1e-6)
+            && self.residual.y.abs() <= unit(self.position.y) + nalgebra::convert::<f64, T>(1e-6)
+            && h.residual().abs() <= nalgebra::convert::<f64, T>(1e-6);
+        if !residual_ok {
+            return Err(out("odometry.residual", -1e-6, 1e-6));
+        }
+        let length = h.cos() * h.cos() + h.sin() * h.sin();
+        let tolerance: T = nalgebra::convert(1e-3);
+        let angle_ok = wrap_angle(real::atan2(h.sin(), h.cos()) - h.angle()).abs() <= tolerance;
+        if (length - T::one()).abs() > tolerance || !angle_ok || h.angle() > T::pi() || h.angle() <= -T::pi() {
+            return Err(out("odometry.heading", -core::f64::consts::PI, core::f64::consts::PI));
+        }
+        if !(self.gyro_weight >= T::zero() && self.gyro_weight <= T::one()) {
+            return Err(out("odometry.gyro_weight", 0.0, 1.0));
+        }
+        Ok(())
+    }
+
+    /// The share of each rotation taken from the gyro, `[0, 1]`.
+    pub fn gyro_weight(&self) -> T {
+        self.gyro_weight
     }
 
     /// The current heading, with its unit vector.

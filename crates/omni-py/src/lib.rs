@@ -58,6 +58,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(controller::_restore_controller, m)?)?;
     m.add_function(wrap_pyfunction!(controller::_restore_step_result, m)?)?;
     m.add_function(wrap_pyfunction!(odometry::_restore_odometry, m)?)?;
+    m.add_function(wrap_pyfunction!(odometry::_restore_odometry_state, m)?)?;
     m.add_function(wrap_pyfunction!(odometry::integrate_odometry, m)?)?;
     m.add_function(wrap_pyfunction!(sim::load_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(sim::parse_scenario_toml, m)?)?;

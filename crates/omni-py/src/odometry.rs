@@ -11,12 +11,14 @@ use crate::angles;
 use crate::arrays::{batch, real, scalars};
 use crate::errors::{Error, Result, guard};
 
+/// The odometry behind the mutex. A pickle holds omni-core's odometry itself (postcard, a
+/// fixed 73 bytes) and the count of updates; it used to record and replay every update, 48
+/// bytes each, kept in memory for as long as the odometry lived (173 MB an hour at 1 kHz).
 struct State {
     odometry: Odometry<f64>,
-    start: [f64; 3],
     gyro_weight: f64,
-    /// Updates since `start`: vx, vy, omega, dt, has gyro, gyro (6 numbers each).
-    events: Vec<f64>,
+    /// Updates since the start or the last reset (for the repr).
+    updates: u64,
 }
 
 fn weight(obj: Option<&Bound<'_, PyAny>>) -> Result<f64> {
@@ -69,16 +71,32 @@ impl PyOdometry {
         for e in events.chunks_exact(6) {
             update(&mut odometry, [e[0], e[1], e[2]], e[3], (e[4] > 0.5).then_some(e[5]), None)?;
         }
-        Ok(Self { state: Mutex::new(State { odometry, start: pose, gyro_weight, events: events.to_vec() }) })
+        let updates = (events.len() / 6) as u64;
+        Ok(Self { state: Mutex::new(State { odometry, gyro_weight, updates }) })
     }
 }
 
-/// Rebuilds a pickled odometry by replaying its updates.
+/// Rebuilds an odometry pickled by omnidrive 0.2, which recorded its updates, by replaying them.
 #[pyfunction]
 pub fn _restore_odometry(pose: [f64; 3], gyro_weight: f64, events: &[u8]) -> PyResult<PyOdometry> {
     Ok(guard(|| {
         let floats = crate::arrays::floats_of_bytes(events);
         PyOdometry::make(pose, gyro_weight, &floats)
+    })?)
+}
+
+/// Rebuilds a pickled odometry from omni-core's serialised state, checked by
+/// `Odometry::check` (a crafted pickle is refused, naming what no odometry could hold).
+#[pyfunction]
+pub fn _restore_odometry_state(state: &[u8], updates: u64) -> PyResult<PyOdometry> {
+    Ok(guard(|| {
+        let corrupt = |e: &dyn std::fmt::Display| {
+            Error::Shape(format!("cannot restore the odometry: its pickled state is corrupt ({e})"))
+        };
+        let odometry: Odometry<f64> = postcard::from_bytes(state).map_err(|e| corrupt(&e))?;
+        odometry.check().map_err(|e| corrupt(&e))?;
+        let gyro_weight = odometry.gyro_weight();
+        Ok(PyOdometry { state: Mutex::new(State { odometry, gyro_weight, updates }) })
     })?)
 }
 
@@ -134,7 +152,7 @@ impl PyOdometry {
             };
             let mut s = self.lock()?;
             update(&mut s.odometry, t, dt, gyro, None)?;
-            s.events.extend([t[0], t[1], t[2], dt, f64::from(u8::from(gyro.is_some())), gyro.unwrap_or(0.0)]);
+            s.updates += 1;
             Ok(())
         })?;
         self.pose(py)
@@ -148,10 +166,7 @@ impl PyOdometry {
             let p = angles::pose(py, Some(pose), heading_deg)?.unwrap_or([0.0; 3]);
             let mut s = self.lock()?;
             s.odometry.reset(Pose { x: p[0], y: p[1], heading: p[2] })?;
-            // A reset starts the record afresh: the state is the new pose.
-            s.start = p;
-            s.events.clear();
-            s.odometry = start(p, s.gyro_weight)?;
+            s.updates = 0;
             Ok(())
         })?)
     }
@@ -175,29 +190,25 @@ impl PyOdometry {
             p.y,
             p.heading,
             crate::arrays::short(s.gyro_weight),
-            s.events.len() / 6
+            s.updates
         ))
     }
 
-    #[allow(clippy::type_complexity)]
-    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, ([f64; 3], f64, Bound<'py, PyBytes>))> {
-        let s = self.lock()?;
-        let bytes: Vec<u8> = crate::arrays::bytes_of_floats(&s.events);
-        Ok((
-            py.import("omnidrive._core")?.getattr("_restore_odometry")?,
-            (s.start, s.gyro_weight, PyBytes::new(py, &bytes)),
-        ))
+    fn __reduce__<'py>(&self, py: Python<'py>) -> crate::errors::Reduce<'py, (Bound<'py, PyBytes>, u64)> {
+        // Copied out under the lock, which is released before the import runs Python code.
+        let (bytes, updates) = {
+            let s = self.lock()?;
+            let bytes = postcard::to_stdvec(&s.odometry)
+                .map_err(|e| Error::Internal(format!("the odometry does not serialise: {e}")))?;
+            (bytes, s.updates)
+        };
+        Ok((py.import("omnidrive._core")?.getattr("_restore_odometry_state")?, (PyBytes::new(py, &bytes), updates)))
     }
 
     fn __copy__(&self) -> PyResult<Self> {
         let s = self.lock()?;
         Ok(Self {
-            state: Mutex::new(State {
-                odometry: s.odometry.clone(),
-                start: s.start,
-                gyro_weight: s.gyro_weight,
-                events: s.events.clone(),
-            }),
+            state: Mutex::new(State { odometry: s.odometry.clone(), gyro_weight: s.gyro_weight, updates: s.updates }),
         })
     }
 

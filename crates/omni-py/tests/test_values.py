@@ -6,6 +6,7 @@ is short and informative."""
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 
 import numpy as np
@@ -128,6 +129,43 @@ def test_odometry_round_trips() -> None:
         np.testing.assert_array_equal(copy_of.pose, o.pose)
     assert "gyro_weight=0.5" in repr(o) and "100 updates" in repr(o)
     assert o != od.Odometry()
+
+
+def test_a_pickled_odometry_has_a_fixed_size_and_goes_on_the_same() -> None:
+    # The pickle holds the odometry's state (omni-core's, postcard), not a record of every
+    # update (48 bytes each, kept in memory for the odometry's life until 0.3).
+    sizes = []
+    for ticks in (10, 100_000):
+        o = od.Odometry((0.5, 0.0, 0.1), gyro_weight=0.5)
+        for k in range(ticks):
+            o.update((1.0, 0.1, 2.0), 0.001, gyro_rate=1.9 if k % 2 else None)
+        twin = pickle.loads(pickle.dumps(o))
+        assert twin == o and f"{ticks} updates" in repr(twin)
+        # Both go on bit for bit: the compensated sums' residuals came along.
+        for _ in range(1000):
+            np.testing.assert_array_equal(twin.update((0.3, -0.2, 0.7), 0.001), o.update((0.3, -0.2, 0.7), 0.001))
+        sizes.append(len(pickle.dumps(o)))
+    # Equal but for the pickled int of the update count (141 and 143 bytes here).
+    assert abs(sizes[0] - sizes[1]) <= 4 and sizes[1] < 250, sizes
+    # A crafted state is refused with omnidrive's error, not taken.
+    restore, (state, updates) = o.__reduce__()
+    assert len(state) == 73  # nine float64 and the heading's resynchronisation count
+    with pytest.raises(od.OmniError, match="corrupt"):
+        restore(state[:-3], updates)
+    import struct
+
+    for index, value, what in [(0, math.nan, "pose.x"), (2, 1.0, "odometry.residual"), (6, 0.5, "odometry.heading"), (8, 2.0, "odometry.gyro_weight")]:
+        floats = list(struct.unpack("<9d", state[:64] + state[65:]))
+        floats[index] = value
+        packed = struct.pack("<8d", *floats[:8])
+        crafted = packed[:64] + state[64:65] + struct.pack("<d", floats[8])
+        with pytest.raises(od.OmniError, match=what):
+            restore(crafted, updates)
+    # A pickle of omnidrive 0.2 (a record of updates) still loads, by replaying it.
+    old = od._core._restore_odometry([0.5, 0.0, 0.1], 0.5, struct.pack("<6d", 1.0, 0.1, 2.0, 0.001, 0.0, 0.0))
+    fresh = od.Odometry((0.5, 0.0, 0.1), gyro_weight=0.5)
+    fresh.update((1.0, 0.1, 2.0), 0.001)
+    assert old == fresh
 
 
 def _short_scenario() -> dict:  # type: ignore[type-arg]
