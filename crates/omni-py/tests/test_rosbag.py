@@ -55,6 +55,9 @@ PARAMS = {
     }
 }
 ROS_ORDER = ["fl_joint", "fr_joint", "rr_joint", "rl_joint"]
+#: Each joint's wheel in omnidrive's mecanum order FL, FR, RL, RR (written out, not read from
+#: read_params, so that the reader's mapping is checked against an independent one).
+JOINT_WHEEL = {"fl_joint": 0, "fr_joint": 1, "rl_joint": 2, "rr_joint": 3}
 #: rr_joint (the layout's wheel 3) reports its wheel reversed.
 SIGNS = [1.0, 1.0, 1.0, -1.0]
 POSITION_STD, HEADING_STD = 0.002, math.radians(0.5)
@@ -151,28 +154,38 @@ def mecanum_run() -> tuple[ros2.Ros2Drive, od.SimResult]:
     return drive, od.simulate(drive_scenario(s))
 
 
+def robot_bag(path: Path, a: dict[str, Any], radius: float,
+              variances: np.ndarray | None = None, imu_topic: bool = True) -> Path:
+    """A run's arrays (robot_arrays) as a robot's bag, written with rosbags' own classes:
+    joint states in ROS's order turned from message to message with an arm joint, another
+    publisher's now and then, the IMU, and the fixes on /camera/pose with ``variances`` (m, 3)
+    (default: the sensor's noise for all)."""
+    fixes = a["fixes"]
+    if variances is None:
+        variances = np.tile([POSITION_STD**2, POSITION_STD**2, HEADING_STD**2], (len(fixes), 1))
+    msgs: list[tuple[str, int, Any]] = []
+    for k, (read, speeds, rate) in enumerate(zip(a["stamps_ns"].tolist(), a["wheel_speeds"], a["gyro"])):
+        # The encoders and the gyro were read when the tick started.
+        joint_velocity = {name: SIGNS[i] * speeds[i] / radius for name, i in JOINT_WHEEL.items()}
+        names = ROS_ORDER[k % 4:] + ROS_ORDER[: k % 4] + ["arm_joint"]  # the order changes
+        msgs.append(("/joint_states", read, joint_state(read, names, [joint_velocity.get(n, 0.7) for n in names])))
+        if k % 100 == 50:  # another publisher on the same topic, with none of the wheels
+            msgs.append(("/joint_states", read + 1, joint_state(read + 1, ["gripper"], [0.1])))
+        if imu_topic:
+            msgs.append(("/imu", read, imu(read, rate)))
+    rows = np.searchsorted(a["t"], fixes[:, 0])
+    for (_, x, y, heading, _), captured, row, var in zip(fixes, a["captured_ns"].tolist(), rows, variances):
+        received = int(a["stamps_ns"][row]) - ns(RECEIVED_EARLY)  # just before the sample it came with
+        msgs.append(("/camera/pose", received, pose_fix(captured, x, y, heading, tuple(var))))
+    return write(path, msgs)
+
+
 @pytest.fixture(scope="module")
 def hand_written_bag(tmp_path_factory: pytest.TempPathFactory, mecanum_run: Any) -> tuple[Path, dict[str, Any]]:
     """The mecanum run's arrays as a robot's bag, written with rosbags' own classes."""
     drive, result = mecanum_run
     a = robot_arrays(result)
-    r = drive.wheel_radius
-    msgs: list[tuple[str, int, Any]] = []
-    for k, (read, speeds, rate) in enumerate(zip(a["stamps_ns"].tolist(), a["wheel_speeds"], a["gyro"])):
-        # The encoders and the gyro were read when the tick started.
-        joint_velocity = dict(zip(drive.joint_names, np.asarray(SIGNS) * speeds / r))
-        names = ROS_ORDER[k % 4:] + ROS_ORDER[: k % 4] + ["arm_joint"]  # the order changes
-        msgs.append(("/joint_states", read, joint_state(read, names, [joint_velocity.get(n, 0.7) for n in names])))
-        if k % 100 == 50:  # another publisher on the same topic, with none of the wheels
-            msgs.append(("/joint_states", read + 1, joint_state(read + 1, ["gripper"], [0.1])))
-        msgs.append(("/imu", read, imu(read, rate)))
-    rows = np.searchsorted(a["t"], a["fixes"][:, 0])
-    for (_, x, y, heading, _), captured, row in zip(a["fixes"], a["captured_ns"].tolist(), rows):
-        received = int(a["stamps_ns"][row]) - ns(RECEIVED_EARLY)  # just before the sample it came with
-        msgs.append(("/camera/pose", received,
-                     pose_fix(captured, x, y, heading, (POSITION_STD**2, POSITION_STD**2, HEADING_STD**2))))
-    path = write(tmp_path_factory.mktemp("bags") / "robot", msgs)
-    return path, a
+    return robot_bag(tmp_path_factory.mktemp("bags") / "robot", a, drive.wheel_radius), a
 
 
 def test_a_robots_bag_reads_back_into_the_arrays_that_went_in(hand_written_bag: Any, mecanum_run: Any) -> None:
@@ -192,7 +205,9 @@ def test_a_robots_bag_reads_back_into_the_arrays_that_went_in(hand_written_bag: 
     np.testing.assert_allclose(log.fixes[:, 3], a["fixes"][:, 3], rtol=0, atol=1e-15)  # through a quaternion
     np.testing.assert_allclose(log.fix_std, np.tile([POSITION_STD, POSITION_STD, HEADING_STD], (len(log.fixes), 1)),
                                rtol=1e-15)
-    assert log.pose_std == pytest.approx((POSITION_STD, HEADING_STD), rel=1e-15)
+    np.testing.assert_allclose(log.fix_rows[:, 5:], np.tile([POSITION_STD, HEADING_STD], (len(log.fixes), 1)),
+                               rtol=1e-15)
+    np.testing.assert_array_equal(log.fix_rows[:, :5], log.fixes)
     # A value: equal to a second reading, and through pickle.
     assert log == ros2.read_bag(path, params=ros2.read_params(PARAMS), signs=SIGNS, pose="/camera/pose")
     assert pickle.loads(pickle.dumps(log)) == log
@@ -221,6 +236,36 @@ def test_a_robots_bag_gives_the_estimate_and_calibration_of_its_arrays(hand_writ
     np.testing.assert_allclose(fit.radius_scales, want.radius_scales, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fit.angle_offsets, want.angle_offsets, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fit.radius_std, want.radius_std, rtol=1e-9, atol=1e-15)
+
+
+def test_each_fix_is_weighed_by_its_own_covariance(tmp_path: Path, mecanum_run: Any) -> None:
+    """Fixes whose covariances vary (one from a bad frame, 1 m and 0.5 rad): the estimate is
+    PoseEstimator.run with each fix's own standard deviations, (m, 7) rows, and on a robot
+    whose wheels read 3 % fast it stays far closer to the truth than one taking the largest
+    standard deviation for every fix (which would trust none of them)."""
+    drive, result = mecanum_run
+    a = robot_arrays(result)
+    a["wheel_speeds"] = a["wheel_speeds"] * 1.03  # a miscalibrated robot: the fixes matter
+    m = len(a["fixes"])
+    rng = np.random.default_rng(7)
+    std = np.column_stack([rng.uniform(1, 3, m) * POSITION_STD, rng.uniform(1, 3, m) * POSITION_STD,
+                           rng.uniform(1, 3, m) * HEADING_STD])
+    std[5] = [1.0, 0.8, 0.5]
+    path = robot_bag(tmp_path / "varying", a, drive.wheel_radius, variances=std**2, imu_topic=False)
+    log = ros2.read_bag(path, params=PARAMS, signs=SIGNS, pose="/camera/pose", imu=None)
+    np.testing.assert_allclose(log.fix_std, std, rtol=1e-15)
+    ours = od.estimate(log)
+    rows = np.column_stack([a["fixes"], np.maximum(std[:, 0], std[:, 1]), std[:, 2]])
+    x, y, h, cov = od.PoseEstimator(drive.layout).run(a["t"], a["wheel_speeds"], None, rows)
+    np.testing.assert_allclose(ours.x, x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours.y, y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours.heading, h, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours.covariance, cov, rtol=1e-9, atol=1e-15)
+    mx, my, _, _ = od.PoseEstimator(drive.layout).run(a["t"], a["wheel_speeds"], None, a["fixes"],
+                                                      position_std=1.0, heading_std=0.5)
+    tx, ty = np.asarray(result.log["x"]), np.asarray(result.log["y"])
+    per_fix, largest = np.max(np.hypot(x - tx, y - ty)), np.max(np.hypot(mx - tx, my - ty))
+    assert per_fix < 0.006 and largest > 0.02 and largest > 5 * per_fix, (per_fix, largest)  # 3.7 mm, 29 mm
 
 
 @pytest.fixture(scope="module")
@@ -421,8 +466,7 @@ def test_bad_arguments_and_paths(tmp_path: Path) -> None:
         with pytest.raises(od.LayoutError, match="wheel_radius: must be a positive"):
             ros2.read_bag(path, layout=od.Layout.regular(3, 0.1), joints=["a", "b", "c"], wheel_radius=bad)
     log = read_small(path)
-    with pytest.raises(od.ScenarioError, match="no pose fixes"):
-        _ = log.pose_std
+    assert log.fix_rows.shape == (0, 7)
     with pytest.raises(od.ShapeError, match="t: calibrate takes them from the RobotLog"):
         od.calibrate(log, t=[0.0, 1.0])
     # A fix delivered after the last wheel sample is never used; an early one waits for a sample.

@@ -113,13 +113,15 @@ class RobotLog(_ValueEq):
     topics: dict[str, str]
 
     @property
-    def pose_std(self) -> tuple[float, float]:
-        """The one (position, heading) standard deviation :meth:`PoseEstimator.run` takes for
-        every fix: the largest of the fixes' (x and y, heading), so that no fix is trusted
-        more than its covariance says. A :class:`ScenarioError` without fixes."""
-        if not len(self.fix_std):
-            raise ScenarioError(f"the log has no pose fixes (topics: {self.topics})")
-        return float(np.max(self.fix_std[:, :2])), float(np.max(self.fix_std[:, 2]))
+    def fix_rows(self) -> FloatArray:
+        """The fixes with their own standard deviations, (m, 7) rows (t_arrival, x, y, heading,
+        age, position_std, heading_std) as :meth:`PoseEstimator.run` takes them: the
+        estimator knows one position std per fix, here the larger of the fix's x and y ones,
+        so that no fix is trusted more than its covariance says. (m, 7) with m = 0 without
+        fixes."""
+        std = np.asarray(self.fix_std, dtype=float).reshape(-1, 3)
+        position = np.maximum(std[:, 0], std[:, 1])
+        return np.column_stack([np.asarray(self.fixes, dtype=float).reshape(-1, 5), position, std[:, 2]])
 
 
 def _log_fixes(log: dict[str, FloatArray]) -> FloatArray | None:
@@ -147,14 +149,14 @@ def estimate(
     rate are left out by the estimator, which still uses the rest and the time.
 
     A :class:`RobotLog` (a robot's bag, :func:`omnidrive.ros2.read_bag`) takes the same path
-    with its layout, arrays and :attr:`RobotLog.pose_std`."""
+    with its layout and arrays, each fix with its own standard deviations
+    (:attr:`RobotLog.fix_rows`: one fix with a large covariance is trusted little, the
+    others as much as theirs say)."""
     if isinstance(result, RobotLog):
         est = PoseEstimator(result.layout, **settings)
         g = result.gyro if gyro else None
         use = fixes and len(result.fixes) > 0
-        position_std, heading_std = result.pose_std if use else (None, None)
-        out = est.run(result.t, result.wheel_speeds, g, result.fixes if use else None,
-                      position_std=position_std, heading_std=heading_std)
+        out = est.run(result.t, result.wheel_speeds, g, result.fix_rows if use else None)
         return EstimatedPath(result.t, *out)
     log = result.log
     layout = scenario_layout(result.scenario)
