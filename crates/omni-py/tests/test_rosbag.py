@@ -307,7 +307,8 @@ def test_a_simulated_runs_bag_passes_rosbags_reader(sim_bag: Any) -> None:
     np.testing.assert_allclose(last["/truth/joint_states"].velocity * r, result.wheel("rim")[-1], rtol=1e-15)
     assert [s.name for s in last["/diagnostics"].status] == ["omni/slip", "omni/faults", "omni/motors"]
     # nav_msgs/Odometry as the pose: the estimate, each row's delivered with the next sample.
-    est = read_sim_bag(path, result, pose="/estimate/odometry").fixes
+    with pytest.warns(od.BagWarning, match=r"^/estimate/odometry: 1 of \d+ fixes left out.*1 received after the last joint state"):
+        est = read_sim_bag(path, result, pose="/estimate/odometry").fixes  # the last row's: no next sample
     assert len(est) == k - 1
     np.testing.assert_array_equal(est[:, 1], log["est_x"][:-1])
     np.testing.assert_allclose(est[:, 0], log["t"][1:], rtol=0, atol=1e-12)
@@ -472,8 +473,41 @@ def test_bad_arguments_and_paths(tmp_path: Path) -> None:
     # A fix delivered after the last wheel sample is never used; an early one waits for a sample.
     late = small_bag(tmp_path, name="late",
                      extra=[("/p", ns(0.0015), fix_at(ns(0.001))), ("/p", ns(0.005), fix_at(ns(0.004)))])
-    fixes = read_small(late, pose="/p").fixes
+    with pytest.warns(od.BagWarning, match=r"^/p: 1 of 2 fixes left out.*1 received after the last joint state"):
+        fixes = read_small(late, pose="/p").fixes
     np.testing.assert_allclose(fixes, [[0.003, 0.0, 0.0, 0.0, 0.001]], rtol=0, atol=1e-12)
+
+
+#: A recorder's wall clock (receive times) far from the robot's clock (header stamps from boot).
+WALL = 1_734_000_000_000_000_000
+
+
+def test_fixes_are_delivered_by_receive_time_on_the_recorders_clock(tmp_path: Path) -> None:
+    """Header stamps from the robot's boot, receive times on the recorder's wall clock: a fix
+    captured with sample k and received 30 ms later (the joint states 2 ms after their
+    stamps) comes with sample k + 3, the first received after it, 30 ms old; all 40 are read.
+    (Comparing a receive time with header stamps read none of them, silently.)"""
+    stamps = [ns(0.01 * k) for k in range(1, 200)]
+    msgs = [("/joint_states", WALL + s + ns(0.002), joint_state(s, ["a", "b", "c"], [1.0, 2.0, 3.0])) for s in stamps]
+    msgs += [("/p", WALL + s + ns(0.03), pose_fix(s, 0.1 * k, 0.0, 0.0, (1e-4, 1e-4, 1e-3)))
+             for k, s in enumerate(stamps[::5])]
+    path = write(tmp_path / "clocks", msgs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        log = read_small(path, pose="/p")
+    assert len(log.fixes) == 40
+    k = np.arange(40) * 5
+    # Delivered with sample k + 3, so on row k + 3, whose time is sample k + 4's stamp (the last
+    # row one period after its own).
+    np.testing.assert_array_equal(log.fixes[:, 0], np.asarray(stamps + [ns(2.0)])[k + 4] / 1e9)
+    np.testing.assert_allclose(log.fixes[:, 4], 0.03, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(log.fixes[:, 1], 0.1 * np.arange(40))
+    # The pose's header stamps on the wall clock, the joint states' from boot: every fix was
+    # captured after the last wheel sample was read, none is delivered, and the reader says so.
+    wall = msgs[:199] + [("/p", WALL + s + ns(0.03), pose_fix(WALL + s, 0.0, 0.0, 0.0, (1e-4, 1e-4, 1e-3)))
+                         for s in stamps[::5]]
+    with pytest.warns(od.BagWarning, match=r"^/p: 40 of 40 fixes left out.*40 captured after the last wheel sample"):
+        assert len(read_small(write(tmp_path / "wall", wall), pose="/p").fixes) == 0
 
 
 def test_to_rosbag_refuses_an_existing_path(tmp_path: Path) -> None:

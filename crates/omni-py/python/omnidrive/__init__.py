@@ -46,6 +46,7 @@ from ._units import rim_speed, wheel_angular_speed
 from .errors import (
     BagError,
     BagNotFoundError,
+    BagWarning,
     CalibrationWarning,
     ControllerError,
     InternalError,
@@ -64,6 +65,7 @@ from .errors import (
 __all__ = [
     "BagError",
     "BagNotFoundError",
+    "BagWarning",
     "CalibrationFit",
     "CalibrationWarning",
     "Controller",

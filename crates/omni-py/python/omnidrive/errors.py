@@ -79,6 +79,12 @@ class UnitWarning(UserWarning):
     or ``numpy.radians``; docs/PYTHON.md lists the rule per argument."""
 
 
+class BagWarning(UserWarning):
+    """A ROS 2 bag read with some of its messages left out (:func:`omnidrive.ros2.read_bag`):
+    pose fixes that no wheel sample delivers (received after the last joint state, or
+    captured after the last wheel sample was read); the message gives the count."""
+
+
 class CalibrationWarning(UserWarning):
     """A wheel calibration (:func:`omnidrive.calibrate`) that cannot be trusted: too few
     reference windows were used, or a wheel's uncertainty exceeds both its correction and the
@@ -89,6 +95,7 @@ class CalibrationWarning(UserWarning):
 __all__ = [
     "BagError",
     "BagNotFoundError",
+    "BagWarning",
     "CalibrationWarning",
     "ControllerError",
     "InternalError",

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -29,7 +30,7 @@ import numpy.typing as npt
 
 from ._core import Layout
 from ._estimation import RobotLog
-from .errors import BagError, BagNotFoundError, LayoutError, OutputError
+from .errors import BagError, BagNotFoundError, BagWarning, LayoutError, OutputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ._sim import FloatArray, SimResult
@@ -155,9 +156,15 @@ def read_bag(
       (NaN outside the IMU's span).
     - ``pose`` (``geometry_msgs/PoseWithCovarianceStamped`` or ``nav_msgs/Odometry``; None: no
       fixes): x, y and the yaw of the orientation in the world frame, captured at the header
-      stamp and delivered with the first wheel sample read at or after both the bag's receive
-      time and the capture; the standard deviations from the covariance's (row-major 6x6)
-      diagonal entries 0 (x), 7 (y) and 35 (yaw).
+      stamp and delivered with the first wheel sample that the bag received at or after it
+      (receive times, the recorder's clock) and that was read at or after the capture (header
+      stamps, the robot's clock): each clock is compared only with itself, so header stamps
+      from the robot's boot or a simulation's time work with a recorder on the wall clock.
+      Its age is the sample's stamp less the capture. The standard deviations come from the
+      covariance's (row-major 6x6) diagonal entries 0 (x), 7 (y) and 35 (yaw). Fixes that no
+      wheel sample delivers (received after the last joint state, or captured after the last
+      wheel sample was read) are left out with a :class:`~omnidrive.BagWarning` giving the
+      count.
     - ``odometry`` (``nav_msgs/Odometry``; None: none): the robot's own odometry, kept in
       :attr:`RobotLog.odometry` as (stamp, x, y, yaw) rows for comparison.
 
@@ -198,22 +205,25 @@ def read_bag(
     except (rb.highlevel.AnyReaderError, rb.rosbag2.ReaderError, FileNotFoundError) as e:
         raise BagError(f"{os.fspath(path)}: not a readable ROS 2 bag ({e})") from e
 
-    stamps, speeds = _wheel_speeds(joint_states, read["joint_states"], names)
+    stamps, arrived, speeds = _wheel_speeds(joint_states, read["joint_states"], names)
     wheel = speeds * (sgn * radius)
     t_ns = np.append(stamps[1:], 2 * stamps[-1] - stamps[-2])
     gyro = _gyro(imu, read["imu"], stamps) if imu is not None else None
-    fixes, std = _fixes(pose, read["pose"], stamps, t_ns) if pose is not None else (np.zeros((0, 5)), np.zeros((0, 3)))
+    no_fixes = (np.zeros((0, 5)), np.zeros((0, 3)))
+    fixes, std = _fixes(pose, read["pose"], stamps, arrived, t_ns) if pose is not None else no_fixes
     odo = _odometry(odometry, read["odometry"]) if odometry is not None else None
     return RobotLog(t_ns / 1e9, stamps / 1e9, wheel, gyro, fixes, std, odo, lay, topics)
 
 
 def _wheel_speeds(
     topic: str, msgs: list[tuple[int, Any]], names: tuple[str, ...]
-) -> tuple[npt.NDArray[np.int64], FloatArray]:
-    """The joint states' stamps (ns) and the wheel joints' velocities (rad/s, layout order)."""
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], FloatArray]:
+    """The joint states' header stamps and receive times (ns) and the wheel joints'
+    velocities (rad/s, layout order)."""
     stamps: list[int] = []
+    arrived: list[int] = []
     rows: list[list[float]] = []
-    for k, (_, msg) in enumerate(msgs):
+    for k, (received, msg) in enumerate(msgs):
         index = {str(n): j for j, n in enumerate(msg.name)}
         have = [n in index for n in names]
         if not any(have):
@@ -227,11 +237,12 @@ def _wheel_speeds(
                 f" (joint {names[0]!r} needs a velocity)"
             )
         stamps.append(_stamp_ns(msg.header))
+        arrived.append(received)
         rows.append([float(msg.velocity[index[n]]) for n in names])
     if len(rows) < 2:
         raise BagError(f"{topic}: {len(rows)} messages with the wheel joints {list(names)} (at least 2 needed)")
     _increasing(topic, stamps)
-    return np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=float)
+    return np.asarray(stamps, dtype=np.int64), np.asarray(arrived, dtype=np.int64), np.asarray(rows, dtype=float)
 
 
 def _gyro(topic: str, msgs: list[tuple[int, Any]], at: npt.NDArray[np.int64]) -> FloatArray:
@@ -254,17 +265,26 @@ def _gyro(topic: str, msgs: list[tuple[int, Any]], at: npt.NDArray[np.int64]) ->
 
 
 def _fixes(
-    topic: str, msgs: list[tuple[int, Any]], stamps: npt.NDArray[np.int64], t_ns: npt.NDArray[np.int64]
+    topic: str,
+    msgs: list[tuple[int, Any]],
+    stamps: npt.NDArray[np.int64],
+    arrived: npt.NDArray[np.int64],
+    t_ns: npt.NDArray[np.int64],
 ) -> tuple[FloatArray, FloatArray]:
     """The pose fixes as (t_arrival, x, y, heading, age) rows and their (x, y, heading)
-    standard deviations."""
+    standard deviations. A fix is delivered with the first wheel sample that was both
+    received at or after it (receive times, the recorder's clock) and read at or after its
+    capture (header stamps, the robot's clock): each clock is compared only with itself."""
     captured = [_stamp_ns(m.header) for _, m in msgs]
     _increasing(topic, captured)
     rows, std = [], []
+    late = early = 0
     for k, ((received, msg), c) in enumerate(zip(msgs, captured)):
-        j = int(np.searchsorted(stamps, max(received, c)))
-        if j == len(stamps):
-            continue  # after the last wheel sample: never delivered
+        j = max(int(np.searchsorted(arrived, received)), int(np.searchsorted(stamps, c)))
+        if j == len(stamps):  # no wheel sample delivers it
+            late += int(received > arrived[-1])
+            early += int(received <= arrived[-1])
+            continue
         cov = np.asarray(msg.pose.covariance, dtype=float)
         var = cov[[0, 7, 35]]
         if not np.all(np.isfinite(var) & (var > 0)):
@@ -274,6 +294,20 @@ def _fixes(
         p = msg.pose.pose
         rows.append([t_ns[j] / 1e9, p.position.x, p.position.y, _yaw(p.orientation), (stamps[j] - c) / 1e9])
         std.append(np.sqrt(var))
+    if late or early:
+        why = []
+        if late:
+            why.append(f"{late} received after the last joint state")
+        if early:
+            why.append(f"{early} captured after the last wheel sample was read (header stamps)")
+        warnings.warn(
+            f"{topic}: {late + early} of {len(msgs)} fixes left out, no wheel sample delivers them: "
+            + "; ".join(why)
+            + ". A fix or two at the end of a recording is usual; many mean the pose and joint"
+            " states' header stamps are on different clocks",
+            BagWarning,
+            stacklevel=3,
+        )
     return np.asarray(rows, dtype=float).reshape(-1, 5), np.asarray(std, dtype=float).reshape(-1, 3)
 
 
