@@ -409,6 +409,11 @@ def fix_at(stamp: int, variances: tuple[float, float, float] = (1e-4, 1e-4, 1e-3
         ("duplicated_fixes", r"/p: header stamps duplicated at message 1"),
         ("zero_covariance", r"/p: message 0's covariance has variances \(x, y, yaw\) \[0.0, 0.0, 0.0\]"),
         ("no_velocity", r"/joint_states: message 0 has 0 velocities for 3 joints"),
+        ("joint_twice", r"/joint_states: joint 'a' listed twice in message 1 \(entries 0 and 3\)"),
+        ("infinite_velocity", r"/joint_states: joint 'b' has velocity -inf in message 2 \(NaN marks a dropped"),
+        # Message numbers count every message on the topic, another publisher's too.
+        ("unsorted_after_others", r"/joint_states: header stamps not increasing at message 4 "),
+        ("missing_after_others", r"/joint_states: joint 'c' missing from message 3 "),
     ],
 )
 def test_bad_bags_are_bag_errors_naming_the_topic_or_joint(tmp_path: Path, case: str, match: str) -> None:
@@ -436,6 +441,17 @@ def test_bad_bags_are_bag_errors_naming_the_topic_or_joint(tmp_path: Path, case:
         path, kwargs = small_bag(tmp_path, extra=[("/p", s3[0], fix_at(s3[0])), ("/p", s3[1], fix_at(s3[0]))]), {"pose": "/p"}
     elif case == "zero_covariance":
         path, kwargs = small_bag(tmp_path, extra=[("/p", s3[0], fix_at(s3[0], (0.0, 0.0, 0.0)))]), {"pose": "/p"}
+    elif case == "joint_twice":
+        path = small_bag(tmp_path, joints=[["a", "b", "c"], ["a", "b", "c", "a"], ["a", "b", "c"]])
+    elif case == "infinite_velocity":
+        path = write(tmp_path / "inf", [("/joint_states", s, joint_state(s, ["a", "b", "c"], [1.0, -math.inf if k == 2 else 1.0, 1.0]))
+                                        for k, s in enumerate(s3)])
+    elif case in ("unsorted_after_others", "missing_after_others"):
+        others = [("/joint_states", ns(0.0001 * k), joint_state(ns(0.0001 * k), ["gripper"], [0.0])) for k in (1, 2)]
+        if case == "unsorted_after_others":
+            path = small_bag(tmp_path, stamps=[s3[0], s3[2], s3[1]], extra=others)
+        else:
+            path = small_bag(tmp_path, joints=[["a", "b", "c"], ["a", "b"], ["a", "b", "c"]], extra=others)
     else:
         msgs = [("/joint_states", s, JointState(header=header(s), name=["a", "b", "c"], position=np.zeros(3),
                                                 velocity=np.zeros(0), effort=np.zeros(0))) for s in s3]

@@ -86,14 +86,17 @@ def _yaw(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def _increasing(topic: str, stamps: Sequence[int], what: str = "header stamps") -> None:
+def _increasing(topic: str, stamps: Sequence[int], what: str = "header stamps", index: Sequence[int] | None = None) -> None:
+    """A :class:`BagError` unless ``stamps`` increase strictly; ``index[j]`` is stamp j's
+    message number on the topic (default j)."""
     d = np.diff(np.asarray(stamps, dtype=np.int64))
     bad = np.flatnonzero(d <= 0)
     if len(bad):
         j = int(bad[0]) + 1
         kind = "duplicated" if d[j - 1] == 0 else "not increasing"
+        k = j if index is None else index[j]
         raise BagError(
-            f"{topic}: {what} {kind} at message {j} ({stamps[j - 1]} ns, then {stamps[j]} ns);"
+            f"{topic}: {what} {kind} at message {k} ({stamps[j - 1]} ns, then {stamps[j]} ns);"
             " every sample needs its own, later stamp"
         )
 
@@ -150,7 +153,8 @@ def read_bag(
     - ``joint_states`` (``sensor_msgs/JointState``): the wheel joints' ``velocity`` (rad/s),
       found by name in every message (the order may change from message to message; a message
       with none of the wheel joints, another publisher's, is left out). A sample's time is its
-      header stamp.
+      header stamp. A NaN velocity is a dropped sample (kept as NaN, which :func:`~omnidrive.estimate`
+      and :func:`~omnidrive.calibrate` leave out); an infinite one is a :class:`BagError`.
     - ``imu`` (``sensor_msgs/Imu``; None: no gyro): ``angular_velocity.z`` (rad/s; the IMU's
       z axis is taken to be base_link's), linearly interpolated to the joint states' stamps
       (NaN outside the IMU's span).
@@ -170,9 +174,10 @@ def read_bag(
 
     Raises :class:`~omnidrive.BagNotFoundError` for a path that does not exist and
     :class:`~omnidrive.BagError` (a ``ValueError``) naming the topic or joint for a topic the
-    bag does not have or of another type, a wheel joint missing from a joint state or without
-    a velocity, duplicated or decreasing header stamps, fewer than two joint states, a pose
-    whose covariance has no positive variances; :class:`~omnidrive.LayoutError` for bad drive
+    bag does not have or of another type, a wheel joint missing from a joint state, listed
+    twice in one or without a velocity, duplicated or decreasing header stamps, fewer than two
+    joint states, a pose whose covariance has no positive variances; a message is numbered by
+    its place among all the topic's messages (from 0, another publisher's counted too); :class:`~omnidrive.LayoutError` for bad drive
     arguments."""
     lay, names, radius, default_signs = _drive(params, layout, joints, wheel_radius)
     sgn = np.asarray(default_signs if signs is None else signs, dtype=float)
@@ -222,9 +227,15 @@ def _wheel_speeds(
     velocities (rad/s, layout order)."""
     stamps: list[int] = []
     arrived: list[int] = []
+    numbers: list[int] = []  # each kept sample's message number on the topic
     rows: list[list[float]] = []
+    wanted = set(names)
     for k, (received, msg) in enumerate(msgs):
-        index = {str(n): j for j, n in enumerate(msg.name)}
+        index: dict[str, int] = {}
+        for j, n in enumerate(str(n) for n in msg.name):
+            if n in index and n in wanted:
+                raise BagError(f"{topic}: joint {n!r} listed twice in message {k} (entries {index[n]} and {j})")
+            index[n] = j
         have = [n in index for n in names]
         if not any(have):
             continue
@@ -236,12 +247,17 @@ def _wheel_speeds(
                 f"{topic}: message {k} has {len(msg.velocity)} velocities for {len(msg.name)} joints"
                 f" (joint {names[0]!r} needs a velocity)"
             )
+        row = [float(msg.velocity[index[n]]) for n in names]
+        for n, v in zip(names, row):
+            if math.isinf(v):  # NaN is kept: a dropped sample, as estimate and calibrate take it
+                raise BagError(f"{topic}: joint {n!r} has velocity {v} in message {k} (NaN marks a dropped sample)")
         stamps.append(_stamp_ns(msg.header))
         arrived.append(received)
-        rows.append([float(msg.velocity[index[n]]) for n in names])
+        numbers.append(k)
+        rows.append(row)
     if len(rows) < 2:
         raise BagError(f"{topic}: {len(rows)} messages with the wheel joints {list(names)} (at least 2 needed)")
-    _increasing(topic, stamps)
+    _increasing(topic, stamps, index=numbers)
     return np.asarray(stamps, dtype=np.int64), np.asarray(arrived, dtype=np.int64), np.asarray(rows, dtype=float)
 
 
