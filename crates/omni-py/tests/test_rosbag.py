@@ -35,7 +35,10 @@ from rosbags.typesys.stores.ros2_humble import (  # noqa: E402
     geometry_msgs__msg__PoseWithCovariance as PoseWithCovariance,
     geometry_msgs__msg__PoseWithCovarianceStamped as PoseWithCovarianceStamped,
     geometry_msgs__msg__Quaternion as Quaternion,
+    geometry_msgs__msg__Twist as Twist,
+    geometry_msgs__msg__TwistWithCovariance as TwistWithCovariance,
     geometry_msgs__msg__Vector3 as Vector3,
+    nav_msgs__msg__Odometry as Odometry,
     sensor_msgs__msg__Imu as Imu,
     sensor_msgs__msg__JointState as JointState,
     std_msgs__msg__Header as Header,
@@ -391,6 +394,15 @@ def read_small(path: Path, **kwargs: Any) -> od.RobotLog:
     return ros2.read_bag(path, layout=od.Layout.regular(3, 0.1), joints=["a", "b", "c"], wheel_radius=0.05, **kwargs)
 
 
+def pose_with(stamp: int, x: float, y: float, q: Quaternion,
+              variances: tuple[float, float, float] = (1e-4, 1e-4, 1e-3)) -> Any:
+    """A pose fix with a given orientation quaternion (not necessarily of norm 1)."""
+    cov = np.zeros(36)
+    cov[0], cov[7], cov[35] = variances
+    pose = Pose(position=Point(x=x, y=y, z=0.0), orientation=q)
+    return PoseWithCovarianceStamped(header=header(stamp, "map"), pose=PoseWithCovariance(pose=pose, covariance=cov))
+
+
 def fix_at(stamp: int, variances: tuple[float, float, float] = (1e-4, 1e-4, 1e-3)) -> Any:
     return pose_fix(stamp, 0.0, 0.0, 0.0, variances)
 
@@ -412,6 +424,12 @@ def fix_at(stamp: int, variances: tuple[float, float, float] = (1e-4, 1e-4, 1e-3
         ("joint_twice", r"/joint_states: joint 'a' listed twice in message 1 \(entries 0 and 3\)"),
         ("infinite_velocity", r"/joint_states: joint 'b' has velocity -inf in message 2 \(NaN marks a dropped"),
         # Message numbers count every message on the topic, another publisher's too.
+        ("zero_quaternion", r"/p: message 0's orientation \(x, y, z, w\) = \(0.0, 0.0, 0.0, 0.0\) has norm 0;"),
+        ("scaled_quaternion", r"/p: message 1's orientation .* has norm 1.41421; a rotation's is 1 \(within 0.001\)"),
+        ("nan_quaternion", r"/p: message 0's orientation .* has norm nan"),
+        ("nan_position", r"/p: message 1's position \(x, y\) = \(0.0, nan\) is not finite"),
+        ("infinite_imu", r"/imu: message 2's angular_velocity.z is inf \(NaN marks a missing rate\)"),
+        ("odometry_zero_quaternion", r"/o: message 0's orientation .* has norm 0;"),
         ("unsorted_after_others", r"/joint_states: header stamps not increasing at message 4 "),
         ("missing_after_others", r"/joint_states: joint 'c' missing from message 3 "),
     ],
@@ -446,6 +464,24 @@ def test_bad_bags_are_bag_errors_naming_the_topic_or_joint(tmp_path: Path, case:
     elif case == "infinite_velocity":
         path = write(tmp_path / "inf", [("/joint_states", s, joint_state(s, ["a", "b", "c"], [1.0, -math.inf if k == 2 else 1.0, 1.0]))
                                         for k, s in enumerate(s3)])
+    elif case in ("zero_quaternion", "scaled_quaternion", "nan_quaternion", "nan_position"):
+        q = {"zero_quaternion": (0.0, 0.0), "scaled_quaternion": (math.sqrt(2) * math.sin(0.3), math.sqrt(2) * math.cos(0.3)),
+             "nan_quaternion": (math.nan, 1.0), "nan_position": (0.0, 1.0)}[case]
+        bad = pose_with(s3[1], 0.0, math.nan if case == "nan_position" else 0.0, Quaternion(x=0.0, y=0.0, z=q[0], w=q[1]))
+        first = [] if case in ("zero_quaternion", "nan_quaternion") else [("/p", s3[0], fix_at(s3[0]))]
+        path, kwargs = small_bag(tmp_path, extra=first + [("/p", s3[1], bad)]), {"pose": "/p"}
+    elif case == "infinite_imu":
+        path = small_bag(tmp_path, extra=[("/imu", s, imu(s, math.inf if k == 2 else 0.0)) for k, s in enumerate(s3)])
+        kwargs = {"imu": "/imu"}
+    elif case == "odometry_zero_quaternion":
+        odom = Odometry(header=header(s3[0], "odom"), child_frame_id="base_link",
+                        pose=PoseWithCovariance(pose=Pose(position=Point(x=0.0, y=0.0, z=0.0),
+                                                          orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)),
+                                                covariance=np.zeros(36)),
+                        twist=TwistWithCovariance(twist=Twist(linear=Vector3(x=0.0, y=0.0, z=0.0),
+                                                              angular=Vector3(x=0.0, y=0.0, z=0.0)),
+                                                  covariance=np.zeros(36)))
+        path, kwargs = small_bag(tmp_path, extra=[("/o", s3[0], odom)]), {"odometry": "/o"}
     elif case in ("unsorted_after_others", "missing_after_others"):
         others = [("/joint_states", ns(0.0001 * k), joint_state(ns(0.0001 * k), ["gripper"], [0.0])) for k in (1, 2)]
         if case == "unsorted_after_others":
@@ -492,6 +528,27 @@ def test_bad_arguments_and_paths(tmp_path: Path) -> None:
     with pytest.warns(od.BagWarning, match=r"^/p: 1 of 2 fixes left out.*1 received after the last joint state"):
         fixes = read_small(late, pose="/p").fixes
     np.testing.assert_allclose(fixes, [[0.003, 0.0, 0.0, 0.0, 0.001]], rtol=0, atol=1e-12)
+
+
+def test_nan_marks_a_dropped_sample_and_a_quaternion_needs_norm_one(tmp_path: Path) -> None:
+    """A NaN joint velocity stays a NaN wheel speed (a dropped sample, which estimate leaves
+    out, as it does a NaN gyro rate); a quaternion whose norm is 1 within 1e-3 gives its yaw
+    exactly, whatever its norm (atan2 of a form homogeneous in q), near pi too."""
+    stamps = [ns(0.001 * k) for k in range(1, 6)]
+    msgs = [("/joint_states", s, joint_state(s, ["a", "b", "c"], [math.nan if k == 2 else 1.0, 2.0, 3.0]))
+            for k, s in enumerate(stamps)]
+    msgs += [("/imu", s, imu(s, math.nan if k == 3 else 0.5)) for k, s in enumerate(stamps)]
+    yaws, scales = [2.5, -3.1, math.pi - 1e-9, 0.4], [1 + 9e-4, 1 - 9e-4, 1.0, 1 + 5e-4]
+    for k, (yaw, scale) in enumerate(zip(yaws, scales)):
+        q = Quaternion(x=0.0, y=0.0, z=scale * math.sin(yaw / 2), w=scale * math.cos(yaw / 2))
+        msgs.append(("/p", stamps[k], pose_with(stamps[k], 0.0, 0.0, q)))
+    log = read_small(write(tmp_path / "nan", msgs), imu="/imu", pose="/p")
+    assert np.isnan(log.wheel_speeds[2, 0]) and np.isnan(log.wheel_speeds[:, 0]).sum() == 1
+    np.testing.assert_allclose(log.wheel_speeds[[0, 1, 3, 4]], [[0.05, 0.1, 0.15]] * 4, rtol=1e-15)
+    assert log.gyro is not None and np.isnan(log.gyro[3]) and np.isnan(log.gyro).sum() == 1
+    np.testing.assert_allclose(log.fixes[:, 3], yaws, rtol=0, atol=4e-16)
+    est = od.estimate(log)
+    assert np.isfinite(est.x).all() and np.isfinite(est.heading).all()
 
 
 #: A recorder's wall clock (receive times) far from the robot's clock (header stamps from boot).

@@ -82,8 +82,33 @@ def _stamp_ns(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def _yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+#: How far from 1 an orientation quaternion's norm may be (a float32 quaternion normalised
+#: by its publisher is within 1e-6).
+QUATERNION_TOLERANCE = 1e-3
+
+
+def _yaw(q: Any, topic: str, k: int) -> float:
+    """The yaw of an orientation quaternion (the ZYX Euler angles' first), or a
+    :class:`BagError` naming the topic and message when its norm is not 1 within
+    :data:`QUATERNION_TOLERANCE` (zero, NaN: no rotation)."""
+    w, x, y, z = float(q.w), float(q.x), float(q.y), float(q.z)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(norm) and abs(norm - 1.0) <= QUATERNION_TOLERANCE):
+        raise BagError(
+            f"{topic}: message {k}'s orientation (x, y, z, w) = ({x}, {y}, {z}, {w}) has norm {norm:.6g};"
+            f" a rotation's is 1 (within {QUATERNION_TOLERANCE})"
+        )
+    # Homogeneous in q: exact for a quaternion whose norm is not quite 1.
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def _position(pose: Any, topic: str, k: int) -> tuple[float, float]:
+    """A pose's x and y, or a :class:`BagError` naming the topic and message when either is
+    not finite."""
+    x, y = float(pose.position.x), float(pose.position.y)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise BagError(f"{topic}: message {k}'s position (x, y) = ({x}, {y}) is not finite")
+    return x, y
 
 
 def _increasing(topic: str, stamps: Sequence[int], what: str = "header stamps", index: Sequence[int] | None = None) -> None:
@@ -157,7 +182,10 @@ def read_bag(
       and :func:`~omnidrive.calibrate` leave out); an infinite one is a :class:`BagError`.
     - ``imu`` (``sensor_msgs/Imu``; None: no gyro): ``angular_velocity.z`` (rad/s; the IMU's
       z axis is taken to be base_link's), linearly interpolated to the joint states' stamps
-      (NaN outside the IMU's span).
+      (NaN outside the IMU's span). A NaN rate is a missing one (NaN where it is used, which
+      :func:`~omnidrive.estimate` leaves out); an infinite one is a :class:`BagError`. The
+      default ``imu="/imu"`` is a :class:`BagError` for a bag without that topic (a robot
+      without a gyro, or a run simulated without one): give ``imu=None``.
     - ``pose`` (``geometry_msgs/PoseWithCovarianceStamped`` or ``nav_msgs/Odometry``; None: no
       fixes): x, y and the yaw of the orientation in the world frame, captured at the header
       stamp and delivered with the first wheel sample that the bag received at or after it
@@ -168,7 +196,10 @@ def read_bag(
       covariance's (row-major 6x6) diagonal entries 0 (x), 7 (y) and 35 (yaw). Fixes that no
       wheel sample delivers (received after the last joint state, or captured after the last
       wheel sample was read) are left out with a :class:`~omnidrive.BagWarning` giving the
-      count.
+      count. The yaw is ``atan2(2 (w z + x y), w^2 + x^2 - y^2 - z^2)``, unchanged by the norm;
+      a quaternion whose norm is not 1 within 1e-3 (zero, NaN, a scaled one) and a position
+      that is not finite are each a :class:`BagError` naming the topic and message (for
+      ``odometry`` too).
     - ``odometry`` (``nav_msgs/Odometry``; None: none): the robot's own odometry, kept in
       :attr:`RobotLog.odometry` as (stamp, x, y, yaw) rows for comparison.
 
@@ -177,8 +208,8 @@ def read_bag(
     bag does not have or of another type, a wheel joint missing from a joint state, listed
     twice in one or without a velocity, duplicated or decreasing header stamps, fewer than two
     joint states, a pose whose covariance has no positive variances; a message is numbered by
-    its place among all the topic's messages (from 0, another publisher's counted too); :class:`~omnidrive.LayoutError` for bad drive
-    arguments."""
+    its place among all the topic's messages (from 0, another publisher's counted too);
+    :class:`~omnidrive.LayoutError` for bad drive arguments."""
     lay, names, radius, default_signs = _drive(params, layout, joints, wheel_radius)
     sgn = np.asarray(default_signs if signs is None else signs, dtype=float)
     if sgn.shape != (lay.n,) or not np.all(np.abs(sgn) == 1.0):
@@ -263,13 +294,18 @@ def _wheel_speeds(
 
 def _gyro(topic: str, msgs: list[tuple[int, Any]], at: npt.NDArray[np.int64]) -> FloatArray:
     """The IMU's yaw rate at the stamps ``at`` (ns): its own samples where the stamps match,
-    linear interpolation between them, NaN outside their span."""
+    linear interpolation between them, NaN outside their span (and where an interpolation
+    takes a NaN sample)."""
     if not msgs:
         raise BagError(f"{topic}: no messages")
     stamps = [_stamp_ns(m.header) for _, m in msgs]
     _increasing(topic, stamps)
     s = np.asarray(stamps, dtype=np.int64)
     z = np.array([float(m.angular_velocity.z) for _, m in msgs])
+    inf = np.flatnonzero(np.isinf(z))
+    if len(inf):  # NaN is kept: no rate, as estimate takes it
+        k = int(inf[0])
+        raise BagError(f"{topic}: message {k}'s angular_velocity.z is {z[k]} (NaN marks a missing rate)")
     out = np.full(len(at), np.nan)
     exact = np.isin(at, s)
     out[exact] = z[np.searchsorted(s, at[exact])]
@@ -296,11 +332,6 @@ def _fixes(
     rows, std = [], []
     late = early = 0
     for k, ((received, msg), c) in enumerate(zip(msgs, captured)):
-        j = max(int(np.searchsorted(arrived, received)), int(np.searchsorted(stamps, c)))
-        if j == len(stamps):  # no wheel sample delivers it
-            late += int(received > arrived[-1])
-            early += int(received <= arrived[-1])
-            continue
         cov = np.asarray(msg.pose.covariance, dtype=float)
         var = cov[[0, 7, 35]]
         if not np.all(np.isfinite(var) & (var > 0)):
@@ -308,7 +339,14 @@ def _fixes(
                 f"{topic}: message {k}'s covariance has variances (x, y, yaw) {var.tolist()}; fixes need positive ones"
             )
         p = msg.pose.pose
-        rows.append([t_ns[j] / 1e9, p.position.x, p.position.y, _yaw(p.orientation), (stamps[j] - c) / 1e9])
+        x, y = _position(p, topic, k)
+        yaw = _yaw(p.orientation, topic, k)
+        j = max(int(np.searchsorted(arrived, received)), int(np.searchsorted(stamps, c)))
+        if j == len(stamps):  # no wheel sample delivers it
+            late += int(received > arrived[-1])
+            early += int(received <= arrived[-1])
+            continue
+        rows.append([t_ns[j] / 1e9, x, y, yaw, (stamps[j] - c) / 1e9])
         std.append(np.sqrt(var))
     if late or early:
         why = []
@@ -329,8 +367,8 @@ def _fixes(
 
 def _odometry(topic: str, msgs: list[tuple[int, Any]]) -> FloatArray:
     rows = [
-        [_stamp_ns(m.header) / 1e9, m.pose.pose.position.x, m.pose.pose.position.y, _yaw(m.pose.pose.orientation)]
-        for _, m in msgs
+        [_stamp_ns(m.header) / 1e9, *_position(m.pose.pose, topic, k), _yaw(m.pose.pose.orientation, topic, k)]
+        for k, (_, m) in enumerate(msgs)
     ]
     return np.asarray(rows, dtype=float).reshape(-1, 4)
 
