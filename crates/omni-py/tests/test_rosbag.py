@@ -219,6 +219,40 @@ def test_a_robots_bag_reads_back_into_the_arrays_that_went_in(hand_written_bag: 
     np.testing.assert_allclose(flipped.wheel_speeds[:, 3], -a["wheel_speeds"][:, 3], rtol=1e-15, atol=1e-15)
 
 
+@pytest.mark.parametrize("kind", ["pandas", "polars"])
+def test_a_robot_log_as_a_dataframe_holds_its_samples(hand_written_bag: Any, tmp_path: Path, kind: str) -> None:
+    """One row per joint state: t, stamp, each wheel's speed and the gyro, exactly the arrays
+    that went into the bag, float64 and a copy; without an IMU no gyro column."""
+    pytest.importorskip(kind)
+    path, a = hand_written_bag
+    log = ros2.read_bag(path, params=PARAMS, signs=SIGNS, pose="/camera/pose")
+    df = log.to_dataframe(kind)  # type: ignore[arg-type]
+    assert type(df).__module__.split(".")[0] == kind
+    assert list(df.columns) == ["t", "stamp", "wheel_speed_0", "wheel_speed_1", "wheel_speed_2", "wheel_speed_3", "gyro"]
+    assert len(df) == len(a["t"]) == 4800
+
+    def column(name: str) -> np.ndarray:
+        return np.asarray(df[name].to_numpy())
+
+    for name, want in [("t", a["t"]), ("stamp", a["stamps_ns"] / 1e9), ("gyro", a["gyro"])]:
+        got = column(name)
+        assert got.dtype == np.float64
+        np.testing.assert_array_equal(got, want, strict=True, err_msg=name)
+    for i in range(4):
+        np.testing.assert_allclose(column(f"wheel_speed_{i}"), a["wheel_speeds"][:, i], rtol=1e-15, atol=1e-15)
+        np.testing.assert_array_equal(column(f"wheel_speed_{i}"), log.wheel_speeds[:, i], strict=True)
+    # A copy: changing the log's arrays afterwards leaves it as it was.
+    first = float(log.t[0])
+    log.t[0] = 99.0
+    assert column("t")[0] == first
+    # Without an IMU, no gyro column.
+    small = read_small(small_bag(tmp_path)).to_dataframe(kind)  # type: ignore[arg-type]
+    assert list(small.columns) == ["t", "stamp", "wheel_speed_0", "wheel_speed_1", "wheel_speed_2"]
+    np.testing.assert_array_equal(np.asarray(small["stamp"].to_numpy()), [0.001, 0.002, 0.003], strict=True)
+    np.testing.assert_array_equal(np.asarray(small["t"].to_numpy()), [0.002, 0.003, 0.004], strict=True)
+    np.testing.assert_array_equal(np.asarray(small["wheel_speed_1"].to_numpy()), [0.05] * 3, strict=True)
+
+
 def test_a_robots_bag_gives_the_estimate_and_calibration_of_its_arrays(hand_written_bag: Any, mecanum_run: Any) -> None:
     path, a = hand_written_bag
     drive, _ = mecanum_run

@@ -15,6 +15,7 @@ import numpy.typing as npt
 
 from . import _core
 from ._core import Layout, PoseEstimator
+from ._frames import Kind, frame
 from ._sim import (
     FloatArray,
     ScenarioLike,
@@ -111,6 +112,22 @@ class RobotLog(_ValueEq):
     odometry: FloatArray | None
     layout: Layout
     topics: dict[str, str]
+
+    def to_dataframe(self, kind: Kind = "pandas") -> Any:
+        """The samples as a DataFrame: one row per joint state read, float64 columns ``t``
+        and ``stamp`` (s: :attr:`t` and :attr:`stamps`), ``wheel_speed_0`` ...
+        ``wheel_speed_{n-1}`` (m/s, the layout's order; NaN: dropped) and, with an IMU,
+        ``gyro`` (rad/s; NaN: none), the values exactly the log's (a copy). The fixes and the
+        odometry have rows of their own (:attr:`fixes`, :attr:`odometry`) and are not in it.
+
+        ``kind``: ``"pandas"`` or ``"polars"``, as :meth:`SimResult.to_dataframe`."""
+        columns = {"t": np.array(self.t, dtype=np.float64), "stamp": np.array(self.stamps, dtype=np.float64)}
+        speeds = np.asarray(self.wheel_speeds, dtype=np.float64)
+        for i in range(speeds.shape[1]):
+            columns[f"wheel_speed_{i}"] = speeds[:, i].copy()
+        if self.gyro is not None:
+            columns["gyro"] = np.array(self.gyro, dtype=np.float64)
+        return frame(columns, kind, "RobotLog.to_dataframe")
 
     @property
     def fix_rows(self) -> FloatArray:
