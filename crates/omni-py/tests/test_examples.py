@@ -36,7 +36,7 @@ def test_every_example_is_tested() -> None:
     scripts = {p.name for p in EXAMPLES.glob("*.py")}
     assert scripts == {
         "robot_log.py", "five_wheels.py", "sweep.py", "estimate_from_arrays.py", "calibrate_from_arrays.py",
-        "wiring.py", "export.py", "sweep_dataframe.py",
+        "wiring.py", "export.py", "sweep_dataframe.py", "bag_calibrate.py",
     }
     assert {p.name for p in EXAMPLES.glob("*.ipynb")} == {"tour.ipynb"}
 
@@ -106,6 +106,40 @@ def test_calibration_from_arrays(tmp_path: Path) -> None:
         assert angle == pytest.approx(planted["drive_angle_deg"][k], abs=0.15), line
     run("robot_log.py", "calibration_drive", "drive.npz", cwd=tmp_path)
     assert run("calibrate_from_arrays.py", "--log", "drive.npz", cwd=tmp_path) == out
+
+
+def test_calibrate_from_a_rosbag(tmp_path: Path) -> None:
+    """The bag of 15 s of the calibration drive: its slip flags from /diagnostics are the
+    run's own, its fit is calibrate on what read_bag reads with them, and it finds the
+    planted errors (within 0.5 % and 0.3 degree on this short drive; measured 0.46 % and 0.23)."""
+    pytest.importorskip("rosbags")
+    from omnidrive import ros2
+
+    out = run("bag_calibrate.py", "--duration", "15", "--bag", "bag", cwd=tmp_path)
+    lines = out.splitlines()
+    run_ = od.simulate(od.apply_overrides("calibration_drive", {"sim.duration": 15.0}))
+    k = len(run_.log["t"])
+    assert lines[0] == f"wrote bag: {k} ticks"
+    fixes = int(np.isfinite(run_.log["pose_meas_x"]).sum())
+    assert lines[1] == f"read {k} joint states, {fixes} pose fixes"
+    slipping = run_.log["slip_flag"] > 0.5
+    assert 0 < slipping.sum() < k
+    assert lines[2] == f"slip flags from /diagnostics: {int(slipping.sum())} of {k} rows"
+    layout = od.scenario_layout(run_.scenario)
+    log = ros2.read_bag(tmp_path / "bag", layout=layout, joints=[f"wheel_{i}" for i in range(4)],
+                        wheel_radius=run_.scenario["robot"]["wheel_radius"], pose="/pose")
+    want = od.calibrate(log, window=1.0, slipping=slipping)
+    assert lines[3] == f"{want.used} of {want.windows} windows used" and want.used < want.windows
+    planted = od.load_scenario("calibration_drive")["robot"]["mismatch"]
+    for i in range(4):
+        (line,) = [l for l in lines if l.startswith(f"wheel {i}:")]
+        radius, radius_std, angle, angle_std = numbers(line.split(":", 1)[1])
+        assert radius == pytest.approx(100 * (want.radius_scales[i] - 1), abs=0.005 + 1e-9), line
+        assert angle == pytest.approx(np.degrees(want.angle_offsets[i]), abs=0.005 + 1e-9), line
+        assert radius_std == pytest.approx(100 * want.radius_std[i], abs=0.005 + 1e-9), line
+        assert radius == pytest.approx(100 * planted["wheel_radius"][i], abs=0.5), line
+        assert angle == pytest.approx(planted["drive_angle_deg"][i], abs=0.3), line
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
 
 
 def test_wiring_self_test(tmp_path: Path) -> None:
