@@ -617,6 +617,35 @@ def test_fixes_are_delivered_by_receive_time_on_the_recorders_clock(tmp_path: Pa
         assert len(read_small(write(tmp_path / "wall", wall), pose="/p").fixes) == 0
 
 
+def test_an_estimates_rows_are_the_poses_when_the_samples_were_read(tmp_path: Path) -> None:
+    """Which instant an estimate's row stands for, measured (docs/PYTHON.md "ROS 2 bags"): a
+    robot driving straight at 1 m/s, joint states at 50 Hz with the exact wheel speed, motion
+    capture at 30 Hz exact to 1 mm, captured at its header stamps and received 20 ms later.
+    The estimate's row k, labelled ``t[k]`` (the next sample's stamp), is the pose when
+    sample k was read (``stamps[k]``: 1.5 mm ahead of it on average, 7.0 mm at worst), 18.5 mm
+    on average (13.0 to 24.2 mm; a joint-state period is 20 mm) behind the pose at ``t[k]``."""
+    v, rate = 1.0, 50
+    stamps = np.arange(1, 4 * rate + 1) * (1_000_000_000 // rate)
+    msgs = [("/joint_states", int(s), joint_state(int(s), ["a", "b", "c", "d"], [v / 0.05] * 4)) for s in stamps]
+    captured = np.arange(1, 4 * 30) * (1_000_000_000 // 30) + 1_234_567
+    msgs += [("/p", int(c) + ns(0.02), pose_fix(int(c), v * c / 1e9, 0.0, 0.0, (1e-6, 1e-6, 1e-6))) for c in captured]
+    log = ros2.read_bag(write(tmp_path / "lag", msgs), layout=od.Layout.mecanum(0.2, 0.2), joints=list("abcd"),
+                        wheel_radius=0.05, imu=None, pose="/p")
+    assert len(log.fixes) == len(captured)
+    np.testing.assert_array_equal(log.t[:-1], log.stamps[1:])
+    est = od.estimate(log)
+    settled = slice(len(est.x) // 4, None)  # after the first fixes have moved the start to the world frame
+    behind_t = np.mean(est.x[settled] - v * log.t[settled])
+    ahead_of_stamp = np.mean(est.x[settled] - v * log.stamps[settled])
+    assert behind_t == pytest.approx(-0.01846, abs=5e-5)
+    assert ahead_of_stamp == pytest.approx(0.00154, abs=5e-5)
+    # Worst cases (the 30 Hz fixes beat with the 50 Hz samples): 7.0 mm from the pose at the
+    # stamp, 13.0 to 24.2 mm behind the pose at t.
+    assert np.max(np.abs(est.x[settled] - v * log.stamps[settled])) == pytest.approx(0.00696, abs=5e-5)
+    behind = v * log.t[settled] - est.x[settled]
+    assert (np.min(behind), np.max(behind)) == pytest.approx((0.01304, 0.02421), abs=5e-5)
+
+
 def test_to_rosbag_refuses_an_existing_path(tmp_path: Path) -> None:
     result = od.simulate(od.apply_overrides(od.default_scenario(demo=False), {"sim.duration": 0.05}))
     (tmp_path / "taken").mkdir()

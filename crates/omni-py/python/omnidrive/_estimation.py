@@ -101,6 +101,14 @@ class RobotLog(_ValueEq):
     - ``odometry`` (p, 4) rows (stamp, x, y, heading) of a recorded odometry topic, or None;
     - ``layout``: the robot's nominal :class:`Layout`; ``topics``: which topic gave what.
 
+    Which instant a row stands for: ``t[k]`` is when row k's tick ends, but the estimate
+    (:func:`estimate`, its rows labelled ``t``) has integrated the motion only up to when
+    sample k was read, ``stamps[k]``: it lags ``t`` by up to one joint-state period. Measured
+    on a robot driving straight at 1 m/s with joint states at 50 Hz and motion-capture fixes
+    (``tests/test_rosbag.py``): the estimate is 18.5 mm behind the pose at ``t`` on average
+    (13.0 to 24.2 mm), 1.5 mm from the pose at ``stamps`` (7.0 mm at worst). Compare an
+    estimate with another signal at ``stamps``; at 1 kHz the difference is 1 mm at 1 m/s.
+
     ``==`` compares every field, the arrays by value."""
 
     t: FloatArray
