@@ -321,7 +321,8 @@ def read_sim_bag(path: Path, result: od.SimResult, **kwargs: Any) -> od.RobotLog
 def test_a_simulated_runs_bag_passes_rosbags_reader(sim_bag: Any) -> None:
     path, result = sim_bag
     assert sorted(p.suffix for p in path.iterdir()) == [".mcap", ".yaml"]
-    assert "storage_identifier: mcap" in (path / "metadata.yaml").read_text()
+    metadata = (path / "metadata.yaml").read_text()
+    assert "storage_identifier: mcap" in metadata and "\n  version: 9\n" in metadata
     k = len(result.log["t"])
     fixes = int(np.isfinite(result.log["pose_meas_x"]).sum())
     with AnyReader([path]) as reader:

@@ -134,6 +134,19 @@ def test_poses_go_to_pose2d_and_back_bit_for_bit() -> None:
     np.testing.assert_array_equal(wpilib.pose_from_pose2d(Pose2d(1.0, 2.0, Rotation2d(0.5))), [1.0, 2.0, 0.5])
 
 
+def test_an_angle_wpilib_computed_lies_in_minus_pi_to_pi_both_included() -> None:
+    """docs/PYTHON.md: a Rotation2d that WPILib computed lies within [-pi, pi] (its angle is
+    atan2 of its sine and cosine: -pi for a sine of -0.0), omnidrive's odometry headings
+    within (-pi, pi]."""
+    pytest.importorskip("wpimath")
+    from wpimath.geometry import Rotation2d
+
+    assert Rotation2d(-math.pi).rotateBy(Rotation2d(0.0)).radians() == -math.pi
+    assert Rotation2d(math.pi).rotateBy(Rotation2d(0.0)).radians() == math.pi
+    sums = [Rotation2d(a).rotateBy(Rotation2d(b)).radians() for a, b in np.random.default_rng(3).uniform(-20, 20, (200, 2))]
+    assert all(-math.pi <= s <= math.pi for s in sums)
+
+
 def test_a_body_twist_moves_a_pose_as_wpilibs_exp() -> None:
     """The frames agree: our Odometry moves a field pose by a body-frame twist over dt as
     WPILib's Pose2d.exp(Twist2d(vx dt, vy dt, omega dt)) does (both the exact arc)."""

@@ -107,7 +107,7 @@ class RobotLog(_ValueEq):
     on a robot driving straight at 1 m/s with joint states at 50 Hz and motion-capture fixes
     (``tests/test_rosbag.py``): the estimate is 18.5 mm behind the pose at ``t`` on average
     (13.0 to 24.2 mm), 1.5 mm from the pose at ``stamps`` (7.0 mm at worst). Compare an
-    estimate with another signal at ``stamps``; at 1 kHz the difference is 1 mm at 1 m/s.
+    estimate with another signal at ``stamps``.
 
     ``==`` compares every field, the arrays by value."""
 

@@ -329,9 +329,11 @@ class SimResult:
 
     def to_rosbag(self, path: str | os.PathLike[str]) -> None:
         """Writes the run as a ROS 2 bag: a new rosbag2 folder ``path`` (MCAP storage, CDR
-        messages under standard types, its ``metadata.yaml``: what ``ros2 bag info`` reads,
-        tested with ``rosbags``' reader) that :func:`omnidrive.ros2.read_bag` reads back (joints ``wheel_0`` ...,
-        the layout :func:`omnidrive.scenario_layout`, the scenario's ``robot.wheel_radius``).
+        messages under standard types, its ``metadata.yaml`` in version 9, the format of ROS 2
+        Jazzy's rosbag2; checked with ``rosbags``' reader only, not with ``ros2 bag``, no ROS
+        being installed where it is tested) that :func:`omnidrive.ros2.read_bag` reads back
+        (joints ``wheel_0`` ..., the layout :func:`omnidrive.scenario_layout`, the scenario's
+        ``robot.wheel_radius``).
         Times are the simulated time in nanoseconds. Topics:
 
         - ``/joint_states`` (``sensor_msgs/JointState``): the encoders' wheel speeds (rad/s),

@@ -19,8 +19,8 @@ field-relative      ``ChassisSpeeds.fromFieldRelativeSpeeds``    ``Controller.st
 
 A ``Rotation2d`` made from an angle keeps that angle (``Rotation2d(7.0).radians() == 7.0``),
 so a pose goes to ``Pose2d`` and back bit for bit, however many turns its heading holds; one
-that WPILib computed (``rotateBy``, a sum, ``transformBy``) lies within (-pi, pi], as
-omnidrive's odometry headings do.
+that WPILib computed (``rotateBy``, a sum, ``transformBy``) lies within [-pi, pi] (-pi for
+a sine of -0.0), omnidrive's odometry headings within (-pi, pi].
 
 Each conversion takes one object or a list of them (one twist or a ``(k, 3)`` batch the
 other way) and returns the matching shape. ``tests/test_wpilib_types.py`` checks them with
