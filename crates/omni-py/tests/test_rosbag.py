@@ -656,3 +656,10 @@ def test_to_rosbag_refuses_an_existing_path(tmp_path: Path) -> None:
     result.to_rosbag(tmp_path / "fresh")
     log = read_sim_bag(tmp_path / "fresh", result)
     assert len(log.t) == len(result.log["t"])
+    # A run without a gyro has no /imu: the default imu="/imu" is a BagError, imu=None reads it.
+    s = od.apply_overrides(od.default_scenario(demo=False), {"sim.duration": 0.05, "sensors.gyro.enabled": False})
+    no_gyro = od.simulate(s)
+    no_gyro.to_rosbag(tmp_path / "no_gyro")
+    with pytest.raises(od.BagError, match=r"imu: the bag has no topic '/imu'"):
+        read_sim_bag(tmp_path / "no_gyro", no_gyro)
+    assert read_sim_bag(tmp_path / "no_gyro", no_gyro, imu=None).gyro is None
