@@ -15,6 +15,7 @@ import numpy.typing as npt
 
 from . import _core
 from ._core import Layout, PoseEstimator
+from ._frames import Kind, frame
 from ._sim import (
     FloatArray,
     ScenarioLike,
@@ -100,6 +101,14 @@ class RobotLog(_ValueEq):
     - ``odometry`` (p, 4) rows (stamp, x, y, heading) of a recorded odometry topic, or None;
     - ``layout``: the robot's nominal :class:`Layout`; ``topics``: which topic gave what.
 
+    Which instant a row stands for: ``t[k]`` is when row k's tick ends, but the estimate
+    (:func:`estimate`, its rows labelled ``t``) has integrated the motion only up to when
+    sample k was read, ``stamps[k]``: it lags ``t`` by up to one joint-state period. Measured
+    on a robot driving straight at 1 m/s with joint states at 50 Hz and motion-capture fixes
+    (``tests/test_rosbag.py``): the estimate is 18.5 mm behind the pose at ``t`` on average
+    (13.0 to 24.2 mm), 1.5 mm from the pose at ``stamps`` (7.0 mm at worst). Compare an
+    estimate with another signal at ``stamps``.
+
     ``==`` compares every field, the arrays by value."""
 
     t: FloatArray
@@ -112,14 +121,32 @@ class RobotLog(_ValueEq):
     layout: Layout
     topics: dict[str, str]
 
+    def to_dataframe(self, kind: Kind = "pandas") -> Any:
+        """The samples as a DataFrame: one row per joint state read, float64 columns ``t``
+        and ``stamp`` (s: :attr:`t` and :attr:`stamps`), ``wheel_speed_0`` ...
+        ``wheel_speed_{n-1}`` (m/s, the layout's order; NaN: dropped) and, with an IMU,
+        ``gyro`` (rad/s; NaN: none), the values exactly the log's (a copy). The fixes and the
+        odometry have rows of their own (:attr:`fixes`, :attr:`odometry`) and are not in it.
+
+        ``kind``: ``"pandas"`` or ``"polars"``, as :meth:`SimResult.to_dataframe`."""
+        columns = {"t": np.array(self.t, dtype=np.float64), "stamp": np.array(self.stamps, dtype=np.float64)}
+        speeds = np.asarray(self.wheel_speeds, dtype=np.float64)
+        for i in range(speeds.shape[1]):
+            columns[f"wheel_speed_{i}"] = speeds[:, i].copy()
+        if self.gyro is not None:
+            columns["gyro"] = np.array(self.gyro, dtype=np.float64)
+        return frame(columns, kind, "RobotLog.to_dataframe")
+
     @property
-    def pose_std(self) -> tuple[float, float]:
-        """The one (position, heading) standard deviation :meth:`PoseEstimator.run` takes for
-        every fix: the largest of the fixes' (x and y, heading), so that no fix is trusted
-        more than its covariance says. A :class:`ScenarioError` without fixes."""
-        if not len(self.fix_std):
-            raise ScenarioError(f"the log has no pose fixes (topics: {self.topics})")
-        return float(np.max(self.fix_std[:, :2])), float(np.max(self.fix_std[:, 2]))
+    def fix_rows(self) -> FloatArray:
+        """The fixes with their own standard deviations, (m, 7) rows (t_arrival, x, y, heading,
+        age, position_std, heading_std) as :meth:`PoseEstimator.run` takes them: the
+        estimator knows one position std per fix, here the larger of the fix's x and y ones,
+        so that no fix is trusted more than its covariance says. (m, 7) with m = 0 without
+        fixes."""
+        std = np.asarray(self.fix_std, dtype=float).reshape(-1, 3)
+        position = np.maximum(std[:, 0], std[:, 1])
+        return np.column_stack([np.asarray(self.fixes, dtype=float).reshape(-1, 5), position, std[:, 2]])
 
 
 def _log_fixes(log: dict[str, FloatArray]) -> FloatArray | None:
@@ -147,14 +174,14 @@ def estimate(
     rate are left out by the estimator, which still uses the rest and the time.
 
     A :class:`RobotLog` (a robot's bag, :func:`omnidrive.ros2.read_bag`) takes the same path
-    with its layout, arrays and :attr:`RobotLog.pose_std`."""
+    with its layout and arrays, each fix with its own standard deviations
+    (:attr:`RobotLog.fix_rows`: one fix with a large covariance is trusted little, the
+    others as much as theirs say)."""
     if isinstance(result, RobotLog):
         est = PoseEstimator(result.layout, **settings)
         g = result.gyro if gyro else None
         use = fixes and len(result.fixes) > 0
-        position_std, heading_std = result.pose_std if use else (None, None)
-        out = est.run(result.t, result.wheel_speeds, g, result.fixes if use else None,
-                      position_std=position_std, heading_std=heading_std)
+        out = est.run(result.t, result.wheel_speeds, g, result.fix_rows if use else None)
         return EstimatedPath(result.t, *out)
     log = result.log
     layout = scenario_layout(result.scenario)

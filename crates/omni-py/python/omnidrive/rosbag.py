@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -29,7 +30,7 @@ import numpy.typing as npt
 
 from ._core import Layout
 from ._estimation import RobotLog
-from .errors import BagError, BagNotFoundError, LayoutError, OutputError
+from .errors import BagError, BagNotFoundError, BagWarning, LayoutError, OutputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ._sim import FloatArray, SimResult
@@ -81,18 +82,46 @@ def _stamp_ns(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def _yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+#: How far from 1 an orientation quaternion's norm may be (a float32 quaternion normalised
+#: by its publisher is within 1e-6).
+QUATERNION_TOLERANCE = 1e-3
 
 
-def _increasing(topic: str, stamps: Sequence[int], what: str = "header stamps") -> None:
+def _yaw(q: Any, topic: str, k: int) -> float:
+    """The yaw of an orientation quaternion (the ZYX Euler angles' first), or a
+    :class:`BagError` naming the topic and message when its norm is not 1 within
+    :data:`QUATERNION_TOLERANCE` (zero, NaN: no rotation)."""
+    w, x, y, z = float(q.w), float(q.x), float(q.y), float(q.z)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(norm) and abs(norm - 1.0) <= QUATERNION_TOLERANCE):
+        raise BagError(
+            f"{topic}: message {k}'s orientation (x, y, z, w) = ({x}, {y}, {z}, {w}) has norm {norm:.6g};"
+            f" a rotation's is 1 (within {QUATERNION_TOLERANCE})"
+        )
+    # Homogeneous in q: exact for a quaternion whose norm is not quite 1.
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def _position(pose: Any, topic: str, k: int) -> tuple[float, float]:
+    """A pose's x and y, or a :class:`BagError` naming the topic and message when either is
+    not finite."""
+    x, y = float(pose.position.x), float(pose.position.y)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise BagError(f"{topic}: message {k}'s position (x, y) = ({x}, {y}) is not finite")
+    return x, y
+
+
+def _increasing(topic: str, stamps: Sequence[int], what: str = "header stamps", index: Sequence[int] | None = None) -> None:
+    """A :class:`BagError` unless ``stamps`` increase strictly; ``index[j]`` is stamp j's
+    message number on the topic (default j)."""
     d = np.diff(np.asarray(stamps, dtype=np.int64))
     bad = np.flatnonzero(d <= 0)
     if len(bad):
         j = int(bad[0]) + 1
         kind = "duplicated" if d[j - 1] == 0 else "not increasing"
+        k = j if index is None else index[j]
         raise BagError(
-            f"{topic}: {what} {kind} at message {j} ({stamps[j - 1]} ns, then {stamps[j]} ns);"
+            f"{topic}: {what} {kind} at message {k} ({stamps[j - 1]} ns, then {stamps[j]} ns);"
             " every sample needs its own, later stamp"
         )
 
@@ -149,24 +178,38 @@ def read_bag(
     - ``joint_states`` (``sensor_msgs/JointState``): the wheel joints' ``velocity`` (rad/s),
       found by name in every message (the order may change from message to message; a message
       with none of the wheel joints, another publisher's, is left out). A sample's time is its
-      header stamp.
+      header stamp. A NaN velocity is a dropped sample (kept as NaN, which :func:`~omnidrive.estimate`
+      and :func:`~omnidrive.calibrate` leave out); an infinite one is a :class:`BagError`.
     - ``imu`` (``sensor_msgs/Imu``; None: no gyro): ``angular_velocity.z`` (rad/s; the IMU's
       z axis is taken to be base_link's), linearly interpolated to the joint states' stamps
-      (NaN outside the IMU's span).
+      (NaN outside the IMU's span). A NaN rate is a missing one (NaN where it is used, which
+      :func:`~omnidrive.estimate` leaves out); an infinite one is a :class:`BagError`. The
+      default ``imu="/imu"`` is a :class:`BagError` for a bag without that topic (a robot
+      without a gyro, or a run simulated without one): give ``imu=None``.
     - ``pose`` (``geometry_msgs/PoseWithCovarianceStamped`` or ``nav_msgs/Odometry``; None: no
       fixes): x, y and the yaw of the orientation in the world frame, captured at the header
-      stamp and delivered with the first wheel sample read at or after both the bag's receive
-      time and the capture; the standard deviations from the covariance's (row-major 6x6)
-      diagonal entries 0 (x), 7 (y) and 35 (yaw).
+      stamp and delivered with the first wheel sample that the bag received at or after it
+      (receive times, the recorder's clock) and that was read at or after the capture (header
+      stamps, the robot's clock): each clock is compared only with itself, so header stamps
+      from the robot's boot or a simulation's time work with a recorder on the wall clock.
+      Its age is the sample's stamp less the capture. The standard deviations come from the
+      covariance's (row-major 6x6) diagonal entries 0 (x), 7 (y) and 35 (yaw). Fixes that no
+      wheel sample delivers (received after the last joint state, or captured after the last
+      wheel sample was read) are left out with a :class:`~omnidrive.BagWarning` giving the
+      count. The yaw is ``atan2(2 (w z + x y), w^2 + x^2 - y^2 - z^2)``, unchanged by the norm;
+      a quaternion whose norm is not 1 within 1e-3 (zero, NaN, a scaled one) and a position
+      that is not finite are each a :class:`BagError` naming the topic and message (for
+      ``odometry`` too).
     - ``odometry`` (``nav_msgs/Odometry``; None: none): the robot's own odometry, kept in
       :attr:`RobotLog.odometry` as (stamp, x, y, yaw) rows for comparison.
 
     Raises :class:`~omnidrive.BagNotFoundError` for a path that does not exist and
     :class:`~omnidrive.BagError` (a ``ValueError``) naming the topic or joint for a topic the
-    bag does not have or of another type, a wheel joint missing from a joint state or without
-    a velocity, duplicated or decreasing header stamps, fewer than two joint states, a pose
-    whose covariance has no positive variances; :class:`~omnidrive.LayoutError` for bad drive
-    arguments."""
+    bag does not have or of another type, a wheel joint missing from a joint state, listed
+    twice in one or without a velocity, duplicated or decreasing header stamps, fewer than two
+    joint states, a pose whose covariance has no positive variances; a message is numbered by
+    its place among all the topic's messages (from 0, another publisher's counted too);
+    :class:`~omnidrive.LayoutError` for bad drive arguments."""
     lay, names, radius, default_signs = _drive(params, layout, joints, wheel_radius)
     sgn = np.asarray(default_signs if signs is None else signs, dtype=float)
     if sgn.shape != (lay.n,) or not np.all(np.abs(sgn) == 1.0):
@@ -198,23 +241,32 @@ def read_bag(
     except (rb.highlevel.AnyReaderError, rb.rosbag2.ReaderError, FileNotFoundError) as e:
         raise BagError(f"{os.fspath(path)}: not a readable ROS 2 bag ({e})") from e
 
-    stamps, speeds = _wheel_speeds(joint_states, read["joint_states"], names)
+    stamps, arrived, speeds = _wheel_speeds(joint_states, read["joint_states"], names)
     wheel = speeds * (sgn * radius)
     t_ns = np.append(stamps[1:], 2 * stamps[-1] - stamps[-2])
     gyro = _gyro(imu, read["imu"], stamps) if imu is not None else None
-    fixes, std = _fixes(pose, read["pose"], stamps, t_ns) if pose is not None else (np.zeros((0, 5)), np.zeros((0, 3)))
+    no_fixes = (np.zeros((0, 5)), np.zeros((0, 3)))
+    fixes, std = _fixes(pose, read["pose"], stamps, arrived, t_ns) if pose is not None else no_fixes
     odo = _odometry(odometry, read["odometry"]) if odometry is not None else None
     return RobotLog(t_ns / 1e9, stamps / 1e9, wheel, gyro, fixes, std, odo, lay, topics)
 
 
 def _wheel_speeds(
     topic: str, msgs: list[tuple[int, Any]], names: tuple[str, ...]
-) -> tuple[npt.NDArray[np.int64], FloatArray]:
-    """The joint states' stamps (ns) and the wheel joints' velocities (rad/s, layout order)."""
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], FloatArray]:
+    """The joint states' header stamps and receive times (ns) and the wheel joints'
+    velocities (rad/s, layout order)."""
     stamps: list[int] = []
+    arrived: list[int] = []
+    numbers: list[int] = []  # each kept sample's message number on the topic
     rows: list[list[float]] = []
-    for k, (_, msg) in enumerate(msgs):
-        index = {str(n): j for j, n in enumerate(msg.name)}
+    wanted = set(names)
+    for k, (received, msg) in enumerate(msgs):
+        index: dict[str, int] = {}
+        for j, n in enumerate(str(n) for n in msg.name):
+            if n in index and n in wanted:
+                raise BagError(f"{topic}: joint {n!r} listed twice in message {k} (entries {index[n]} and {j})")
+            index[n] = j
         have = [n in index for n in names]
         if not any(have):
             continue
@@ -226,23 +278,34 @@ def _wheel_speeds(
                 f"{topic}: message {k} has {len(msg.velocity)} velocities for {len(msg.name)} joints"
                 f" (joint {names[0]!r} needs a velocity)"
             )
+        row = [float(msg.velocity[index[n]]) for n in names]
+        for n, v in zip(names, row):
+            if math.isinf(v):  # NaN is kept: a dropped sample, as estimate and calibrate take it
+                raise BagError(f"{topic}: joint {n!r} has velocity {v} in message {k} (NaN marks a dropped sample)")
         stamps.append(_stamp_ns(msg.header))
-        rows.append([float(msg.velocity[index[n]]) for n in names])
+        arrived.append(received)
+        numbers.append(k)
+        rows.append(row)
     if len(rows) < 2:
         raise BagError(f"{topic}: {len(rows)} messages with the wheel joints {list(names)} (at least 2 needed)")
-    _increasing(topic, stamps)
-    return np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=float)
+    _increasing(topic, stamps, index=numbers)
+    return np.asarray(stamps, dtype=np.int64), np.asarray(arrived, dtype=np.int64), np.asarray(rows, dtype=float)
 
 
 def _gyro(topic: str, msgs: list[tuple[int, Any]], at: npt.NDArray[np.int64]) -> FloatArray:
     """The IMU's yaw rate at the stamps ``at`` (ns): its own samples where the stamps match,
-    linear interpolation between them, NaN outside their span."""
+    linear interpolation between them, NaN outside their span (and where an interpolation
+    takes a NaN sample)."""
     if not msgs:
         raise BagError(f"{topic}: no messages")
     stamps = [_stamp_ns(m.header) for _, m in msgs]
     _increasing(topic, stamps)
     s = np.asarray(stamps, dtype=np.int64)
     z = np.array([float(m.angular_velocity.z) for _, m in msgs])
+    inf = np.flatnonzero(np.isinf(z))
+    if len(inf):  # NaN is kept: no rate, as estimate takes it
+        k = int(inf[0])
+        raise BagError(f"{topic}: message {k}'s angular_velocity.z is {z[k]} (NaN marks a missing rate)")
     out = np.full(len(at), np.nan)
     exact = np.isin(at, s)
     out[exact] = z[np.searchsorted(s, at[exact])]
@@ -254,17 +317,21 @@ def _gyro(topic: str, msgs: list[tuple[int, Any]], at: npt.NDArray[np.int64]) ->
 
 
 def _fixes(
-    topic: str, msgs: list[tuple[int, Any]], stamps: npt.NDArray[np.int64], t_ns: npt.NDArray[np.int64]
+    topic: str,
+    msgs: list[tuple[int, Any]],
+    stamps: npt.NDArray[np.int64],
+    arrived: npt.NDArray[np.int64],
+    t_ns: npt.NDArray[np.int64],
 ) -> tuple[FloatArray, FloatArray]:
     """The pose fixes as (t_arrival, x, y, heading, age) rows and their (x, y, heading)
-    standard deviations."""
+    standard deviations. A fix is delivered with the first wheel sample that was both
+    received at or after it (receive times, the recorder's clock) and read at or after its
+    capture (header stamps, the robot's clock): each clock is compared only with itself."""
     captured = [_stamp_ns(m.header) for _, m in msgs]
     _increasing(topic, captured)
     rows, std = [], []
+    late = early = 0
     for k, ((received, msg), c) in enumerate(zip(msgs, captured)):
-        j = int(np.searchsorted(stamps, max(received, c)))
-        if j == len(stamps):
-            continue  # after the last wheel sample: never delivered
         cov = np.asarray(msg.pose.covariance, dtype=float)
         var = cov[[0, 7, 35]]
         if not np.all(np.isfinite(var) & (var > 0)):
@@ -272,15 +339,36 @@ def _fixes(
                 f"{topic}: message {k}'s covariance has variances (x, y, yaw) {var.tolist()}; fixes need positive ones"
             )
         p = msg.pose.pose
-        rows.append([t_ns[j] / 1e9, p.position.x, p.position.y, _yaw(p.orientation), (stamps[j] - c) / 1e9])
+        x, y = _position(p, topic, k)
+        yaw = _yaw(p.orientation, topic, k)
+        j = max(int(np.searchsorted(arrived, received)), int(np.searchsorted(stamps, c)))
+        if j == len(stamps):  # no wheel sample delivers it
+            late += int(received > arrived[-1])
+            early += int(received <= arrived[-1])
+            continue
+        rows.append([t_ns[j] / 1e9, x, y, yaw, (stamps[j] - c) / 1e9])
         std.append(np.sqrt(var))
+    if late or early:
+        why = []
+        if late:
+            why.append(f"{late} received after the last joint state")
+        if early:
+            why.append(f"{early} captured after the last wheel sample was read (header stamps)")
+        warnings.warn(
+            f"{topic}: {late + early} of {len(msgs)} fixes left out, no wheel sample delivers them: "
+            + "; ".join(why)
+            + ". A fix or two at the end of a recording is usual; many mean the pose and joint"
+            " states' header stamps are on different clocks",
+            BagWarning,
+            stacklevel=3,
+        )
     return np.asarray(rows, dtype=float).reshape(-1, 5), np.asarray(std, dtype=float).reshape(-1, 3)
 
 
 def _odometry(topic: str, msgs: list[tuple[int, Any]]) -> FloatArray:
     rows = [
-        [_stamp_ns(m.header) / 1e9, m.pose.pose.position.x, m.pose.pose.position.y, _yaw(m.pose.pose.orientation)]
-        for _, m in msgs
+        [_stamp_ns(m.header) / 1e9, *_position(m.pose.pose, topic, k), _yaw(m.pose.pose.orientation, topic, k)]
+        for k, (_, m) in enumerate(msgs)
     ]
     return np.asarray(rows, dtype=float).reshape(-1, 4)
 
