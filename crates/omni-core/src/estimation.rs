@@ -348,9 +348,10 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         // The compensated sum's residual is below a unit of the angle (2.4e-7 rad in f32).
         in_range(s.heading.residual(), "snapshot.heading", -1e-6, 1e-6)?;
         in_range(cos * cos + sin * sin, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
-        // The angle and its unit vector tell the same heading (f32 odometry lets them part
-        // by up to about 2e-2 rad over long runs; a pickle that disagrees by more is corrupt).
-        in_range(wrap_angle(s.heading.angle() - crate::real::atan2(sin, cos)), "snapshot.heading", -0.05, 0.05)?;
+        // The angle and its unit vector tell the same heading (within 2.8e-6 rad in f32 since
+        // the unit vector is taken from the angle every 64 turns; 2e-2 before 0.3): a pickle
+        // that disagrees by more than 1e-3 rad is corrupt.
+        in_range(wrap_angle(s.heading.angle() - crate::real::atan2(sin, cos)), "snapshot.heading", -1e-3, 1e-3)?;
         if s.newest >= H.max(1) {
             return Err(Error::OutOfRange {
                 what: "snapshot.newest",

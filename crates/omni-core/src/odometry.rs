@@ -7,11 +7,13 @@
 //! sign tick after tick (0.35 m lost over 60 m driven, before 0.3). So the position and the
 //! heading angle are compensated sums (Kahan): each keeps, beside its value, the part of the
 //! sum below the value's last bit, and adds it back into the next step. The heading's unit
-//! vector `(cos, sin)` ([`Heading`]) is the sine and cosine of that angle, taken each tick in
-//! the working precision ([`crate::real::sin_cos`], single precision for `f32`), so the angle
-//! a user reads and the rotation used for field-relative commands are the same heading to
-//! the last bit. (Before 0.3 the pair was turned by each tick's small rotation without
-//! trigonometry; in `f32` it drifted from the angle, by 1.8e-2 rad in the runs.)
+//! vector `(cos, sin)` ([`Heading`]) is turned by each tick's rotation without trigonometry
+//! and taken afresh from the angle every [`RESYNC_TURNS`] turns (one sine and cosine in the
+//! working precision, [`crate::real::sin_cos`]), so the rotation used for field-relative
+//! commands stays within 2.8e-6 rad of the angle a user reads in `f32` (about 23 units of 1;
+//! not the last bit: a sine and cosine every tick cost the Cortex-M4F's budget 50
+//! instructions, docs/PERFORMANCE.md). Before 0.3 the pair was only ever turned, and in `f32`
+//! drifted from the angle by up to 1.8e-2 rad.
 //! The SE(2) coefficients `sin(th)/th` and `(1 - cos th)/th` of a step come from short
 //! series, which avoids the cancellation of `1 - cos th` in `f32`.
 
@@ -82,7 +84,7 @@ const SERIES_LIMIT: f64 = 0.05;
 /// `(sin(th)/th, (1 - cos th)/th)`: the coefficients of the SE(2) exponential. Within
 /// `|th| < 0.05` rad (50 rad/s at 1 kHz) by their Taylor series, to the ninth power in `f64`
 /// (truncation error below `1e-21` relative, far under its rounding) and to the fifth in
-/// `f32` (below `3e-12`); beyond, from libm.
+/// `f32` (at most `3.1e-12`); beyond, from libm.
 /// Both are accurate in `f32` too: the series has no cancellation.
 #[must_use]
 pub fn se2_coefficients<T: Real>(th: T) -> (T, T) {
@@ -90,7 +92,7 @@ pub fn se2_coefficients<T: Real>(th: T) -> (T, T) {
     if th.abs() < c(SERIES_LIMIT) {
         let t2 = th * th;
         // In single precision (1 + 1e-10 rounds to 1; a constant once compiled) the terms
-        // from t^6 on are below 3e-12 relative, under half a unit: the series to t^4 and t^5.
+        // from t^6 on are at most 3.1e-12 relative, under half a unit: the series to t^4 and t^5.
         if T::one() + c(1e-10) == T::one() {
             let a = T::one() - t2 / c(6.0) * (T::one() - t2 / c(20.0));
             let b = th / c(2.0) * (T::one() - t2 / c(12.0) * (T::one() - t2 / c(30.0)));
@@ -191,8 +193,8 @@ impl<T: Real> Heading<T> {
         let sum = self.angle + step;
         self.residual = step - (sum - self.angle);
         self.angle = sum;
-        if !(sum > -T::pi() && sum <= T::pi()) {
-            self.wrap();
+        if !(sum > -T::pi() && sum <= T::pi()) && self.wrap() {
+            return;
         }
         self.turns = self.turns.wrapping_add(1);
         if self.turns.is_multiple_of(RESYNC_TURNS) {
@@ -209,9 +211,10 @@ impl<T: Real> Heading<T> {
         self.sin = sin * f;
     }
 
-    /// Brings the angle back into `(-pi, pi]` after a turn took it out (or NaN in).
+    /// Brings the angle back into `(-pi, pi]` after a turn took it out (or NaN in). True when
+    /// it took the unit vector from the new angle too (a turn of more than a turn at once).
     #[cold]
-    fn wrap(&mut self) {
+    fn wrap(&mut self) -> bool {
         let (pi, two_pi) = (T::pi(), T::two_pi());
         let a = self.angle;
         // Within a turn of the range, `a -+ 2 pi` is exact (Sterbenz) and the rest of 2 pi
@@ -223,13 +226,19 @@ impl<T: Real> Heading<T> {
             self.angle = a + two_pi;
             self.residual += two_pi_tail();
         } else {
+            // A turn of more than a turn at once (or NaN): the residual is below the rounding
+            // of such an angle, and the unit vector is taken from the new angle at once.
             self.angle = wrap_angle(a + self.residual);
             self.residual = T::zero();
-            return;
+            let (sin, cos) = real::sin_cos(self.angle);
+            (self.cos, self.sin) = (cos, sin);
+            self.turns = 0;
+            return true;
         }
         let sum = self.angle + self.residual;
         self.residual -= sum - self.angle;
         self.angle = wrap_angle(sum);
+        false
     }
 
     /// A world-frame vector in the body frame of this heading.

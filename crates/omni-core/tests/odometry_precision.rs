@@ -7,8 +7,8 @@
 //! Before 0.3 (position and heading summed plainly, the unit vector only ever turned by each
 //! tick's rotation), the same runs gave, in f32 (issue 23's measurements): 0.35 m lost over
 //! 60 m at 0.1 m/s; a heading of 0.6043 rad for 0.6000 at 0.001 rad/s; the unit vector up to
-//! 1.8e-2 rad away from the angle. Measured now: about 1e-7 of the path and of the turn,
-//! the unit vector within 2.4e-6 rad.
+//! 1.8e-2 rad away from the angle. Measured now: at most 1.2e-7 of the path and 9.9e-8 of
+//! the turn, the unit vector within 2.7e-6 rad of the angle on every tick.
 
 #![allow(clippy::float_cmp)] // exact results (a heading kept at 0, pi wrapped) are the claims
 
@@ -22,13 +22,26 @@ const DT: f32 = 0.001;
 /// Ten minutes of ticks.
 const TICKS: usize = 600_000;
 
+/// The worst errors of a side-by-side run.
+#[derive(Debug, Default, Clone, Copy)]
+struct Worst {
+    /// Position error over the path driven so far.
+    position: f64,
+    /// Heading error over the angle turned so far.
+    heading: f64,
+    /// Heading error, rad.
+    heading_rad: f64,
+    /// The unit vector against the angle, rad, checked on every tick.
+    pair: f64,
+}
+
 /// Runs f32 and f64 odometry side by side over `twist(k)` for `ticks` ticks and returns the
-/// worst errors seen, relative to the path driven and the angle turned so far:
-/// (position error / path, heading error / angle turned, unit vector against angle (rad)).
-fn side_by_side(ticks: usize, twist: impl Fn(usize) -> Twist<f32>) -> (f64, f64, f64) {
+/// worst errors seen (positions and headings compared every 100 ticks, the f32 heading's
+/// unit vector against its own angle on every tick).
+fn side_by_side(ticks: usize, twist: impl Fn(usize) -> Twist<f32>) -> Worst {
     let (mut a, mut b) = (Odometry::<f32>::at_origin(0.0), Odometry::<f64>::at_origin(0.0));
     let (mut path, mut turned) = (0.0f64, 0.0f64);
-    let mut worst = (0.0f64, 0.0f64, 0.0f64);
+    let mut worst = Worst::default();
     for k in 0..ticks {
         let t = twist(k);
         a.update(&t, DT, None);
@@ -36,21 +49,22 @@ fn side_by_side(ticks: usize, twist: impl Fn(usize) -> Twist<f32>) -> (f64, f64,
         b.update(&t64, f64::from(DT), None);
         path += t64.vx.hypot(t64.vy) * f64::from(DT);
         turned += (t64.omega * f64::from(DT)).abs();
-        if k % 1000 == 999 || k + 1 == ticks {
+        let h = a.heading();
+        let pair = wrap_angle(f64::from(h.sin()).atan2(f64::from(h.cos())) - f64::from(h.angle())).abs();
+        worst.pair = worst.pair.max(pair);
+        if k % 100 == 99 || k + 1 == ticks {
             let (p, q) = (a.pose(), b.pose());
             let position = (f64::from(p.x) - q.x).hypot(f64::from(p.y) - q.y);
             let heading = wrap_angle(f64::from(p.heading) - q.heading).abs();
-            let h = a.heading();
-            let pair = wrap_angle(f64::from(h.sin()).atan2(f64::from(h.cos())) - f64::from(h.angle())).abs();
+            worst.heading_rad = worst.heading_rad.max(heading);
             if path > 0.0 {
-                worst.0 = worst.0.max(position / path);
+                worst.position = worst.position.max(position / path);
             }
             if turned > 0.0 {
-                worst.1 = worst.1.max(heading / turned);
+                worst.heading = worst.heading.max(heading / turned);
             } else {
                 assert_eq!(p.heading, 0.0, "a straight drive keeps its heading exactly");
             }
-            worst.2 = worst.2.max(pair);
         }
     }
     worst
@@ -58,19 +72,22 @@ fn side_by_side(ticks: usize, twist: impl Fn(usize) -> Twist<f32>) -> (f64, f64,
 
 /// How far the heading's unit vector may be from its angle, rad: it is turned without
 /// trigonometry between resynchronisations every `RESYNC_TURNS` (64) turns, each turn
-/// rounding by at most about 6e-8 rad (half a unit of 1 in f32), so 64 x 6e-8.
+/// rounding by a few units of 1 in f32 at most. Measured on every tick: 2.75e-6 at worst
+/// (the review's sweep of turn rates from 2.5e-4 to 3,000 rad/s and eight start angles).
 const PAIR_BOUND: f64 = 4e-6;
 
-/// The issue asks 1e-4 relative, position and heading, over ten minutes at 1 kHz; measured
-/// about 1e-7 (printed with `--nocapture`), so 1e-6 is asserted. The unit vector: `PAIR_BOUND`.
-fn assert_within(name: &str, worst: (f64, f64, f64)) {
-    println!(
-        "{name}: position {:.2e} of the path, heading {:.2e} of the turn, pair {:.2e} rad",
-        worst.0, worst.1, worst.2
-    );
-    assert!(worst.0 < 1e-6, "{name}: position error {:.3e} of the path driven", worst.0);
-    assert!(worst.1 < 1e-6, "{name}: heading error {:.3e} of the angle turned", worst.1);
-    assert!(worst.2 < PAIR_BOUND, "{name}: unit vector {:.3e} rad from the angle", worst.2);
+/// The issue asks 1e-4 relative, position and heading, over ten minutes at 1 kHz; measured at
+/// most 1.2e-7 and 9.9e-8 (printed with `--nocapture`), so 2e-7 is asserted; the heading
+/// within 2e-5 rad absolute (the f32 product omega dt rounds by up to 6e-8 of each tick's
+/// turn, the same every tick: the squares' 1,885 rad give 9.8e-6; a wrap that lost 2 pi's
+/// tail would add 1.7e-7 rad at each of their 300 wraps), and the unit vector within
+/// `PAIR_BOUND` of its angle.
+fn assert_within(name: &str, worst: Worst) {
+    println!("{name}: {worst:?}");
+    assert!(worst.position < 2e-7, "{name}: position error {:.3e} of the path driven", worst.position);
+    assert!(worst.heading < 2e-7, "{name}: heading error {:.3e} of the angle turned", worst.heading);
+    assert!(worst.heading_rad < 2e-5, "{name}: heading error {:.3e} rad", worst.heading_rad);
+    assert!(worst.pair < PAIR_BOUND, "{name}: unit vector {:.3e} rad from the angle", worst.pair);
 }
 
 #[test]
@@ -118,7 +135,7 @@ proptest! {
             let l = legs[k / 2000];
             Twist::new(3.0 * l[0], 3.0 * l[1], 10.0 * l[2])
         });
-        prop_assert!(worst.0 < 1e-6 && worst.1 < 1e-6 && worst.2 < PAIR_BOUND, "{:?}", worst);
+        prop_assert!(worst.position < 1e-6 && worst.heading < 1e-6 && worst.pair < PAIR_BOUND, "{:?}", worst);
     }
 
     /// Every finite f32 wraps into (-pi, pi], and (below 1e4 rad, where an f32 still holds
@@ -222,4 +239,23 @@ fn the_controller_refuses_a_non_finite_pose_and_keeps_driving() {
     }
     let r = out.status.reference;
     assert!(r.vy < 0.0 && r.vx.abs() < 1e-3 * r.vy.abs(), "{r:?}");
+}
+
+/// A turn of more than a turn at once (|omega dt| > 3 pi: 94 rad/s at the controller's
+/// largest `dt`, or `Heading::turn` called so) takes the unit vector from the new angle at
+/// once (before, it stayed up to 2.3 rad off it until the next resynchronisation).
+#[test]
+fn a_huge_single_turn_keeps_the_unit_vector_on_the_angle() {
+    for delta in [100.0f32, -100.0, 1e4, 1e6, 3e9, f32::MAX] {
+        let mut h = Heading::<f32>::from_angle(0.3);
+        h.turn(delta);
+        let pair = wrap_angle(f64::from(h.sin()).atan2(f64::from(h.cos())) - f64::from(h.angle())).abs();
+        assert!(pair < 3e-7, "turn({delta}): unit vector {pair:.3e} rad from the angle");
+        // And the next turns go on from there as usual.
+        for _ in 0..10 {
+            h.turn(0.01);
+        }
+        let pair = wrap_angle(f64::from(h.sin()).atan2(f64::from(h.cos())) - f64::from(h.angle())).abs();
+        assert!(pair < PAIR_BOUND, "after turn({delta}): {pair:.3e}");
+    }
 }
