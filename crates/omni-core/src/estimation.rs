@@ -22,7 +22,7 @@
 // link-time panic check (firmware/src/bin/panic_check.rs) proves that no panic path is left.
 #![allow(clippy::indexing_slicing)]
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::error::{Error, finite, in_range, positive};
 use crate::layout::Layout;
@@ -217,6 +217,8 @@ pub struct EstimatorSnapshot<T: Real, const N: usize, const H: usize> {
     x: State<T>,
     p: Cov<T>,
     heading: Heading<T>,
+    /// What the position's sum holds below the last bits of `x[0]` and `x[1]` (Kahan), m.
+    residual: Vector2<T>,
     #[cfg_attr(
         feature = "serde",
         serde(
@@ -247,6 +249,8 @@ pub struct PoseEstimator<T: Real, const N: usize, const H: usize = 48> {
     x: State<T>,
     p: Cov<T>,
     heading: Heading<T>,
+    /// What the position's sum holds below the last bits of `x[0]` and `x[1]` (Kahan), m.
+    residual: Vector2<T>,
     history: [Option<Tick<T, N>>; H],
     /// Index of the newest entry of the history ring.
     newest: usize,
@@ -299,6 +303,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             x,
             p: Cov::from_diagonal(&diag),
             heading: Heading::from_angle(pose.heading),
+            residual: Vector2::zeros(),
             history: [None; H],
             newest: 0,
             sliding: false,
@@ -312,6 +317,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             x: self.x,
             p: self.p,
             heading: self.heading,
+            residual: self.residual,
             history: self.history,
             newest: self.newest,
             sliding: self.sliding,
@@ -345,8 +351,16 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         }
         let (cos, sin) = (s.heading.cos(), s.heading.sin());
         check(s.heading.is_finite(), "snapshot.heading")?;
-        // The compensated sum's residual is below a unit of the angle (2.4e-7 rad in f32).
+        // The compensated sums' residuals are below a unit of their values (2.4e-7 rad of the
+        // heading in f32; 1e-6 of the position, or a micrometre near the origin).
         in_range(s.heading.residual(), "snapshot.heading", -1e-6, 1e-6)?;
+        for k in 0..2 {
+            let bound = s.x[k].abs() * nalgebra::convert::<f64, T>(1e-6) + nalgebra::convert::<f64, T>(1e-6);
+            check(s.residual[k].is_finite(), "snapshot.residual")?;
+            if s.residual[k].abs() > bound {
+                return Err(Error::OutOfRange { what: "snapshot.residual", wheel: None, min: -1e-6, max: 1e-6 });
+            }
+        }
         in_range(cos * cos + sin * sin, "snapshot.heading", 1.0 - 1e-4, 1.0 + 1e-4)?;
         // The angle and its unit vector tell the same heading (within 2.8e-6 rad in f32 since
         // the unit vector is taken from the angle every 64 turns; 2e-2 before 0.3): a pickle
@@ -374,6 +388,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         self.x = s.x;
         self.p = s.p;
         self.heading = s.heading;
+        self.residual = s.residual;
         self.history = s.history;
         self.newest = s.newest;
         self.sliding = s.sliding;
@@ -474,10 +489,12 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         // The state after the tick of the stamp; apply the fix there; replay the rest.
         let idx = (self.newest + H - back) % H;
         let Some(Some(at)) = self.history.get(idx).copied() else { return false };
-        let (saved_x, saved_p, saved_heading) = (self.x, self.p, self.heading);
+        let (saved_x, saved_p, saved_heading, saved_residual) = (self.x, self.p, self.heading, self.residual);
         self.x = at.state;
         self.p = at.covariance;
         self.heading = Heading::from_angle(self.x[2]);
+        // The fix moves the pose by far more than the bits the sums kept.
+        self.residual = Vector2::zeros();
         self.apply_fix(fix);
         for step in (0..back).rev() {
             let i = (self.newest + H - step) % H;
@@ -489,7 +506,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
             }
         }
         if !(self.x.iter().all(|v| v.is_finite()) && self.p.iter().all(|v| v.is_finite())) {
-            (self.x, self.p, self.heading) = (saved_x, saved_p, saved_heading);
+            (self.x, self.p, self.heading, self.residual) = (saved_x, saved_p, saved_heading, saved_residual);
             return false;
         }
         true
@@ -523,6 +540,7 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let big: T = nalgebra::convert(1.0);
         self.p = Cov::from_diagonal(&SVector::<T, S>::from([big, big, big, big, big, big, c.gyro_bias * c.gyro_bias]));
         self.heading = Heading::from_angle(self.x[2]);
+        self.residual = Vector2::zeros();
         self.history = [None; H];
     }
 
@@ -610,8 +628,13 @@ impl<T: Real, const N: usize, const H: usize> PoseEstimator<T, N, H> {
         let (c, s) = (self.heading.cos(), self.heading.sin());
         // Body displacement and its derivatives.
         let (dx, dy) = ((a * vx - b * vy) * dt, (b * vx + a * vy) * dt);
-        self.x[0] += c * dx - s * dy;
-        self.x[1] += s * dx + c * dy;
+        // The position as a compensated sum (Kahan), as the odometry's: in f32 the plain sum
+        // lost 5.8e-3 of ten minutes at 0.1 m/s without fixes (59.654 m for 60.000).
+        let step = Vector2::new(c * dx - s * dy, s * dx + c * dy) + self.residual;
+        let before = Vector2::new(self.x[0], self.x[1]);
+        let sum = before + step;
+        self.residual = step - (sum - before);
+        (self.x[0], self.x[1]) = (sum.x, sum.y);
         self.heading.turn_with(th, (a, b));
         self.x[2] = self.heading.angle();
         // The Jacobian is I + E with E nonzero only in rows 0..3, columns 2..6 (the SE(2)

@@ -259,3 +259,31 @@ fn a_huge_single_turn_keeps_the_unit_vector_on_the_angle() {
         assert!(pair < PAIR_BOUND, "after turn({delta}): {pair:.3e}");
     }
 }
+
+/// The pose estimator's position is a compensated sum too: ten minutes straight at 0.1 and
+/// 1 m/s without fixes, f32 against f64 fed the same wheel speeds and gyro, within 1e-4 of
+/// the path (measured 5.5e-6 and 5.2e-5; the plain sum gave 5.8e-3 and 8.6e-4, 59.654 m for
+/// 60.000). Its heading is not yet within the 1e-4: the f32 Kalman arithmetic of the
+/// gyro's bias moves it by about 1e-4 rad against f64's in these runs (left, CHANGELOG).
+#[test]
+fn the_f32_pose_estimator_drives_straight_for_ten_minutes_as_f64_does() {
+    use omni_core::nalgebra::SVector;
+    use omni_core::{EstimatorConfig, Layout, PoseEstimator};
+    let l32 = Layout::<f32, 4>::symmetric4(30f32.to_radians(), 0.09).unwrap();
+    let l64 = Layout::<f64, 4>::symmetric4(30f64.to_radians(), 0.09).unwrap();
+    for v in [0.1f32, 1.0] {
+        let start = Pose::default();
+        let mut a = PoseEstimator::<f32, 4, 8>::new(&l32, EstimatorConfig::default(), start, 0.01, 0.01).unwrap();
+        let mut b =
+            PoseEstimator::<f64, 4, 8>::new(&l64, EstimatorConfig::default(), Pose::default(), 0.01, 0.01).unwrap();
+        let speeds = l32.wheel_speeds(&Twist::new(v, 0.0, 0.0));
+        for _ in 0..TICKS {
+            a.update(&speeds, &SVector::zeros(), Some(0.0), DT);
+            b.update(&speeds.map(f64::from), &SVector::zeros(), Some(0.0), f64::from(DT));
+        }
+        let (p, q) = (a.estimate().pose, b.estimate().pose);
+        let error = (f64::from(p.x) - q.x).hypot(f64::from(p.y) - q.y) / (f64::from(v) * 600.0);
+        println!("estimator at {v} m/s: f32 ({}, {}), f64 ({}, {}), {error:.2e} of the path", p.x, p.y, q.x, q.y);
+        assert!(error < 1e-4, "{v} m/s: {error:.3e} of the path");
+    }
+}
