@@ -404,6 +404,13 @@ impl PyLayout {
         read.call1((source, controller))?.getattr("layout")
     }
 
+    /// The layout of a WPILib `MecanumDriveKinematics` (robotpy-wpimath): its wheels in
+    /// WPILib's order FL, FR, RL, RR at its positions; see `omnidrive.wpilib`.
+    #[staticmethod]
+    fn from_wpilib<'py>(py: Python<'py>, kinematics: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        py.import("omnidrive.wpilib")?.getattr("layout_from_kinematics")?.call1((kinematics,))
+    }
+
     /// Number of wheels.
     #[getter]
     fn n(&self) -> usize {

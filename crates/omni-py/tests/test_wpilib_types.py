@@ -43,6 +43,8 @@ def test_a_layout_from_kinematics_drives_as_wpilib(wheels: tuple[tuple[float, fl
     from wpimath.kinematics import ChassisSpeeds, MecanumDriveWheelSpeeds
 
     layout = wpilib.layout_from_kinematics(kin)
+    # The spelling, on the compiled class, is the same function.
+    assert od.Layout.from_wpilib(kin) == layout
     np.testing.assert_array_equal(layout.positions, wheels)
     rng = np.random.default_rng(25)
     twists = rng.normal(size=(50, 3)) * [2.0, 2.0, 6.0]
