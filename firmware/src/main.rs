@@ -377,12 +377,13 @@ fn timed() -> [Timed; 11] {
 }
 
 #[cfg(feature = "planner-timing")]
-/// What timing the planner measured: SysTick ticks per plan (mean, maximum), plans made,
-/// plans refused (`Infeasible` from a moving start), and the stack of the deepest plan.
+/// What timing the planner measured: SysTick ticks per plan (mean, maximum) without a turn
+/// and with the quarter turn, plans made, plans refused (`Infeasible` from a moving start),
+/// and the stack of the deepest plan.
 struct PlanTiming {
-    mean: f32,
-    max: u32,
-    plans: u32,
+    /// Per kind (from rest without a turn, with the quarter turn; from 1 m/s without, with):
+    /// total ticks, the most, plans.
+    kinds: [(u64, u32, u32); 4],
     refused: u32,
     stack: u32,
 }
@@ -405,36 +406,35 @@ fn planner_timing() -> Result<PlanTiming, &'static str> {
     )
     .map_err(|_| "envelope")?;
     let planner = Planner::new(envelope);
-    let (mut total, mut max, mut plans, mut refused, mut stack) = (0u64, 0u32, 0u32, 0u32, 0u32);
-    for start_speed in [0.0f32, 1.0] {
+    let mut timing = PlanTiming { kinds: [(0, 0, 0); 4], refused: 0, stack: 0 };
+    for (moving, start_speed) in [0.0f32, 1.0].into_iter().enumerate() {
         let start = State { vx: start_speed, ..State::at_rest(omni_core::Pose::default()) };
         for k in 0..24 {
             let (s, c) = omni_core::nalgebra::ComplexField::sin_cos(k as f32 * core::f32::consts::PI / 12.0);
             for distance in [0.2f32, 1.0, 3.0] {
-                for turn in [0.0f32, core::f32::consts::FRAC_PI_2] {
+                for (kind, turn) in [0.0f32, core::f32::consts::FRAC_PI_2].into_iter().enumerate() {
                     let goal = State::at_rest(omni_core::Pose { x: distance * c, y: distance * s, heading: turn });
                     let top = paint_stack();
                     let t0 = SYST::get_current();
                     let planned = core::hint::black_box(planner.plan(&start, core::hint::black_box(&goal)));
                     let ticks = elapsed(t0, SYST::get_current());
-                    stack = stack.max((top - deepest_write(top)) as u32);
+                    timing.stack = timing.stack.max((top - deepest_write(top)) as u32);
                     match planned {
                         Ok(_) => {
-                            total += u64::from(ticks);
-                            max = max.max(ticks);
-                            plans += 1;
+                            let slot = timing.kinds.get_mut(2 * moving + kind).ok_or("kind")?;
+                            *slot = (slot.0 + u64::from(ticks), slot.1.max(ticks), slot.2 + 1);
                         }
-                        Err(PlanError::Infeasible) if start_speed > 0.0 => refused += 1,
+                        Err(PlanError::Infeasible) if start_speed > 0.0 => timing.refused += 1,
                         Err(_) => return Err("a plan from rest failed"),
                     }
                 }
             }
         }
     }
-    if plans == 0 {
+    if timing.kinds.iter().any(|k| k.2 == 0) {
         return Err("no plan");
     }
-    Ok(PlanTiming { mean: total as f32 / plans as f32, max, plans, refused, stack })
+    Ok(timing)
 }
 
 #[entry]
@@ -481,16 +481,32 @@ fn main() -> ! {
         {
             match planner_timing() {
                 Ok(p) => {
-                    let (mean, max) = ((p.mean - overhead) * per_tick, (p.max as f32 - overhead) * per_tick);
+                    let per_plan = |(total, max, plans): (u64, u32, u32)| {
+                        (((total as f32 / plans as f32) - overhead) * per_tick, (max as f32 - overhead) * per_tick)
+                    };
+                    let [rest, rest_turn, moving, moving_turn] = p.kinds.map(per_plan);
                     hprintln!(
-                        "re-plan (f32, N = 4, Planner::plan): {} instructions per plan (mean), max {}, over {} plans ({} refused from 1 m/s), stack {} bytes; Planner<f32, 4> is {} bytes; issue 21's target is 5,000 (not met: recorded, not failed)",
-                        mean as u32,
-                        max as u32,
-                        p.plans,
+                        "re-plan (f32, N = 4, Planner::plan), instructions per plan, mean / max: from rest {} / {} without a turn, {} / {} with a quarter turn; from 1 m/s {} / {} and {} / {}; {} plans ({} refused from 1 m/s), stack {} bytes; Planner<f32, 4> is {} bytes; issue 21's target of 5,000 is enforced on straight plans from rest, recorded for the others",
+                        rest.0 as u32,
+                        rest.1 as u32,
+                        rest_turn.0 as u32,
+                        rest_turn.1 as u32,
+                        moving.0 as u32,
+                        moving.1 as u32,
+                        moving_turn.0 as u32,
+                        moving_turn.1 as u32,
+                        p.kinds.iter().map(|k| k.2).sum::<u32>(),
                         p.refused,
                         p.stack,
                         core::mem::size_of::<Planner<f32, 4>>()
                     );
+                    if rest.1 > 5_000.0 {
+                        hprintln!(
+                            "  FAIL planner: a straight plan from rest took {} instructions (budget 5,000)",
+                            rest.1 as u32
+                        );
+                        failures += 1;
+                    }
                 }
                 Err(e) => {
                     hprintln!("  FAIL planner: {}", e);

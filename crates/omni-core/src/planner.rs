@@ -33,9 +33,12 @@
 //! 0.880 s without the turn; starts that move and turn fast (`omega |v|` above about 11) are
 //! not planned yet ([`PlanError::Infeasible`]).
 //!
-//! **Bounded work.** The time is found by bracketing (at most 41 doublings) and a safeguarded
-//! secant iteration on the distance the bang-bang covers (at most [`MAX_ITERATIONS`] steps),
-//! twice per template; everything else is closed form. No allocation, no panic.
+//! **Bounded work.** A move with no turn whose start and goal velocities lie along the line
+//! is the trapezoid in closed form. Otherwise, per template, the time is found by bracketing
+//! (at most 41 doublings) and a safeguarded secant iteration on the distance the bang-bang
+//! covers (at most [`MAX_ITERATIONS`] steps), for the fastest profile and, when its time
+//! leaves the slowest short, for the slowest; a template that cannot beat the best so far is
+//! dropped after one evaluation. Everything else is closed form. No allocation, no panic.
 //!
 //! # Frames and units
 //!
@@ -56,6 +59,12 @@ pub const MAX_MAGNITUDE: f64 = 1e6;
 
 /// The most secant steps the time search takes per template.
 pub const MAX_ITERATIONS: usize = 24;
+
+/// The across profile's segments: accelerate, decelerate (one spare).
+const ACROSS_SEGMENTS: usize = 3;
+/// The heading profile's segments: per rotation window (at most two) a hold, the turn's
+/// acceleration and its deceleration, then the final hold (one spare).
+pub const HEADING_SEGMENTS: usize = 8;
 
 /// Where the robot is and how it moves, in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -149,8 +158,8 @@ pub struct Trajectory<T: Real> {
     origin: Vector2<T>,
     along: Vector2<T>,
     translation: Profile<T>,
-    across: Profile<T>,
-    heading: Profile<T>,
+    across: Profile<T, ACROSS_SEGMENTS>,
+    heading: Profile<T, HEADING_SEGMENTS>,
     duration: T,
 }
 
@@ -190,7 +199,7 @@ impl<T: Real> Trajectory<T> {
     }
 
     /// The heading profile (rad).
-    pub fn heading(&self) -> &Profile<T> {
+    pub fn heading(&self) -> &Profile<T, HEADING_SEGMENTS> {
         &self.heading
     }
 }
@@ -472,6 +481,17 @@ impl<T: Real, const N: usize> Planner<T, N> {
             real::min(psi0, real::min(psi0 + delta, psi0 + over)),
             real::max(psi0, real::max(psi0 + delta, psi0 + over)),
         );
+        // Across speeds at the rounding level of the along speeds count as none.
+        let zero = T::zero();
+        let rounding = T::default_epsilon() * nalgebra::convert(64.0) * (T::one() + v0.abs() + v1.abs());
+        if delta == zero
+            && omega0 == zero
+            && q0.abs() <= rounding
+            && q1.abs() <= rounding
+            && let Some(trajectory) = self.straight(p0, &u, psi0, (d, v0, v1))
+        {
+            return Ok((trajectory, Template::Straight));
+        }
         let across = self.sweep(&w, lo, hi);
         let motion = Motion { d, v0, v1, q0, q1, across, psi0, delta, omega0 };
         let mut best: Option<(T, Shape<T>, Template)> = None;
@@ -479,7 +499,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
             [Template::Straight, Template::Sweep, Template::Early, Template::Late, Template::Middle, Template::Cruise]
         {
             let Some(shape) = self.shape(template, &u, psi0, delta, omega0) else { continue };
-            if let Some(t) = self.solve(&shape, &motion)
+            if let Some(t) = self.solve(&shape, &motion, best.as_ref().map(|(b, _, _)| *b))
                 && best.as_ref().is_none_or(|(b, _, _)| t < *b)
             {
                 best = Some((t, shape, template));
@@ -587,6 +607,36 @@ impl<T: Real, const N: usize> Planner<T, N> {
             _ => return None,
         }
         Some(shape)
+    }
+
+    /// The plan of a move along its line with no turn and no motion across the line, in
+    /// closed form: the trapezoid (accelerate at the direction's capacity, cruise at its top
+    /// speed, decelerate) that the general search converges to, when that trapezoid does not
+    /// overshoot the goal (`None` otherwise, and for a goal speed beyond the top speed: the
+    /// general search decides those).
+    /// The move is `d` m along `u` from speed `v0` to `v1` at the heading `psi`.
+    fn straight(&self, origin: Vector2<T>, u: &Vector2<T>, psi: T, (d, v0, v1): (T, T, T)) -> Option<Trajectory<T>> {
+        let e = Self::body_direction(u, psi);
+        let a = self.capacity(&e);
+        let top = real::max(self.top_speed(&e), v0.abs());
+        if !a.is_finite() || a <= T::zero() || !top.is_finite() || v1.abs() > top {
+            return None;
+        }
+        let (fast, peak) = bang_bang(a, top, v0, v1, d);
+        let (slow, _) = bang_bang(a, top, -v0, -v1, -d);
+        if slow > fast || !fast.is_finite() {
+            return None;
+        }
+        let mut translation = Profile::start(T::zero(), v0);
+        let (rise, fall) = ((peak - v0) / a, (peak - v1) / a);
+        let _ = translation.push_until(a, rise)
+            && translation.push_until(T::zero(), fast - fall)
+            && translation.push_until(-a, fast);
+        let mut across = Profile::start(T::zero(), T::zero());
+        let _ = across.push_until(T::zero(), fast);
+        let mut heading = Profile::start(psi, T::zero());
+        let _ = heading.push_until(T::zero(), fast);
+        Some(Trajectory { origin, along: *u, translation, across, heading, duration: fast })
     }
 
     /// Of the headings strictly between `psi0` and `psi1` that turn a strong body direction
@@ -743,24 +793,32 @@ impl<T: Real, const N: usize> Planner<T, N> {
     }
 
     /// The least duration whose fastest profile (of `m` along `sign` times the line) covers
-    /// at least `sign d`, found by bracketing and a safeguarded secant (Illinois) iteration;
-    /// `None` when none is found.
-    fn least_duration(&self, shape: &Shape<T>, m: &Motion<T>, sign: T, guess: T) -> Option<T> {
+    /// at least `sign d`, found by a safeguarded secant (Illinois) iteration inside a bracket:
+    /// `below`, a duration known too short (0 when none is known), and `above`, one known
+    /// long enough, or else found by doubling `guess` (at most 41 times); `None` when none is
+    /// found.
+    fn least_duration(&self, shape: &Shape<T>, m: &Motion<T>, sign: T, below: T, above: Bracket<T>) -> Option<T> {
         let f = |t: T| self.reach(shape, m, sign, t).map(|x| x - m.d * sign);
         let two: T = nalgebra::convert(2.0);
-        let (mut lo, mut f_lo): (T, Option<T>) = (T::zero(), None);
-        let mut hi = real::max(guess, nalgebra::convert(1e-3));
-        let mut f_hi = f(hi);
-        let mut grow = 0;
-        while f_hi.is_none_or(|v| v < T::zero()) {
-            (lo, f_lo) = (hi, f_hi);
-            hi *= two;
-            f_hi = f(hi);
-            grow += 1;
-            if grow > 40 {
-                return None;
+        let (mut lo, mut f_lo): (T, Option<T>) = (below, None);
+        let (mut hi, mut f_hi) = match above {
+            Bracket::Known(t, v) => (t, Some(v)),
+            Bracket::Guess(guess) => {
+                let mut hi = real::max(guess, nalgebra::convert(1e-3));
+                let mut f_hi = f(hi);
+                let mut grow = 0;
+                while f_hi.is_none_or(|v| v < T::zero()) {
+                    (lo, f_lo) = (hi, f_hi);
+                    hi *= two;
+                    f_hi = f(hi);
+                    grow += 1;
+                    if grow > 40 {
+                        return None;
+                    }
+                }
+                (hi, f_hi)
             }
-        }
+        };
         let tol = real::max(T::default_epsilon() * nalgebra::convert(256.0), nalgebra::convert(1e-9));
         let mut side = 0i8;
         for _ in 0..MAX_ITERATIONS {
@@ -798,6 +856,14 @@ impl<T: Real, const N: usize> Planner<T, N> {
     }
 }
 
+/// The upper end of a duration search: a duration known long enough (with its surplus
+/// distance), or a guess to double until one is.
+#[derive(Clone, Copy, Debug)]
+enum Bracket<T> {
+    Known(T, T),
+    Guess(T),
+}
+
 /// A move in the terms of its line: the distance `d` along `u`, the speeds along (`v0`,
 /// `v1`) and across (`q0`, `q1`) it at the start and goal, the across axis's capacity and
 /// top speed, the start heading, the turn and the start's turn rate.
@@ -817,22 +883,39 @@ struct Motion<T> {
 impl<T: Real, const N: usize> Planner<T, N> {
     /// The least duration of `shape` for `m`: the feasible distances in a time form an
     /// interval from the slowest profile's (the mirrored fastest) to the fastest's; the least
-    /// time whose interval holds `d`.
-    fn solve(&self, shape: &Shape<T>, m: &Motion<T>) -> Option<T> {
+    /// time whose interval holds `d`. With `bound` (the best time another template found),
+    /// `None` as soon as one evaluation shows this shape cannot beat it; the search then
+    /// runs inside `(0, bound]`, so a losing template costs one evaluation.
+    fn solve(&self, shape: &Shape<T>, m: &Motion<T>, bound: Option<T>) -> Option<T> {
         let cap = shape.phases.first()?.capacity;
         if !cap.is_finite() || cap <= T::zero() {
             return None;
         }
-        let two: T = nalgebra::convert(2.0);
-        let turn = if self.rotation_capacity > T::zero() {
-            two * real::sqrt(m.delta.abs() / self.rotation_capacity)
-        } else {
-            T::zero()
+        let surplus = |sign: T, t: T| self.reach(shape, m, sign, t).map(|x| x - m.d * sign);
+        let above = match bound {
+            Some(b) => match surplus(T::one(), b) {
+                Some(v) if v >= T::zero() => Bracket::Known(b, v),
+                _ => return None,
+            },
+            None => {
+                let two: T = nalgebra::convert(2.0);
+                let turn = if self.rotation_capacity > T::zero() {
+                    two * real::sqrt(m.delta.abs() / self.rotation_capacity)
+                } else {
+                    T::zero()
+                };
+                Bracket::Guess(two * real::sqrt(m.d.abs() / cap) + (m.v0.abs() + m.v1.abs()) / cap + turn)
+            }
         };
-        let guess = two * real::sqrt(m.d.abs() / cap) + (m.v0.abs() + m.v1.abs()) / cap + turn;
-        let fast = self.least_duration(shape, m, T::one(), guess)?;
-        let slow = self.least_duration(shape, m, -T::one(), guess)?;
-        Some(real::max(fast, slow))
+        let fast = self.least_duration(shape, m, T::one(), T::zero(), above)?;
+        // The slowest profile must reach back to d too; most moves' does at `fast` already.
+        match surplus(-T::one(), fast) {
+            Some(v) if v >= T::zero() => Some(fast),
+            _ => {
+                let slow = self.least_duration(shape, m, -T::one(), fast, Bracket::Guess(fast))?;
+                Some(real::max(fast, slow))
+            }
+        }
     }
 
     /// The distance a pass's profile covers.
@@ -986,6 +1069,26 @@ fn capped_min_integral<T: Real>(len: T, f0: T, cf: T, g1: T, cb: T, cap: T) -> T
         [a, b] => acc + (capped_min(curve, len, *a) + capped_min(curve, len, *b)) * half * (*b - *a),
         _ => acc,
     })
+}
+
+/// The least time to cover `d` from speed `v0` to `v1` accelerating and braking at `a` with
+/// the speed at most `top` (`|v0|, |v1| <= top`), and the peak speed on the way: the
+/// trapezoid's closed form (no shorter time reaches `v1` when the distance needs no more).
+fn bang_bang<T: Real>(a: T, top: T, v0: T, v1: T, d: T) -> (T, T) {
+    let two: T = nalgebra::convert(2.0);
+    let ends = v0 * v0 + v1 * v1;
+    let shortest = (v1 - v0).abs() / a;
+    let low = real::max(v0, v1);
+    if d <= (two * low * low - ends) / (two * a) {
+        return (shortest, low);
+    }
+    let peak = real::sqrt((two * a * d + ends) / two);
+    if peak <= top {
+        return (real::max(shortest, (two * peak - v0 - v1) / a), peak);
+    }
+    let rise_fall = (two * top - v0 - v1) / a;
+    let covered = (two * top * top - ends) / (two * a);
+    (rise_fall + (d - covered) / top, top)
 }
 
 /// Appends a phase (at most five).

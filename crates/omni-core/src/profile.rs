@@ -2,7 +2,7 @@
 //! [`crate::planner::Trajectory`] is built from: where the robot is along its line, how far
 //! it has turned.
 //!
-//! A profile is a fixed array of at most [`MAX_SEGMENTS`] segments (no allocation); the
+//! A profile is a fixed array of at most `S` segments ([`MAX_SEGMENTS`] unless told; no allocation); the
 //! value at any time is a quadratic in closed form.
 
 use crate::real::{self, Real};
@@ -25,20 +25,22 @@ pub struct Segment<T> {
     pub a: T,
 }
 
-/// A profile: segments in order of time, from time 0 to `duration`.
+/// A profile of at most `S` segments, in order of time, from time 0 to `duration` (the
+/// trajectory's own profiles are as small as their shapes allow: a trajectory is copied
+/// where it is returned and stored, and on a microcontroller a copy costs instructions in
+/// proportion to its size).
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Profile<T> {
-    segments: [Segment<T>; MAX_SEGMENTS],
+pub struct Profile<T, const S: usize = MAX_SEGMENTS> {
+    segments: [Segment<T>; S],
     len: usize,
     duration: T,
 }
 
-impl<T: Real> Profile<T> {
+impl<T: Real, const S: usize> Profile<T, S> {
     /// A profile that holds `x` at rate 0 (of zero duration; sampling it gives `x` at any time).
     pub fn hold(x: T) -> Self {
         let zero = Segment { t: T::zero(), x: T::zero(), v: T::zero(), a: T::zero() };
-        let mut p = Self { segments: [zero; MAX_SEGMENTS], len: 1, duration: T::zero() };
+        let mut p = Self { segments: [zero; S], len: 1, duration: T::zero() };
         if let Some(s) = p.segments.first_mut() {
             *s = Segment { t: T::zero(), x, v: T::zero(), a: T::zero() };
         }
@@ -125,7 +127,7 @@ impl<T: Real> Profile<T> {
             let (x, v) = self.end_state();
             return (x + v * (t - self.duration), v, T::zero());
         }
-        // The last segment that starts at or before t (at most 32: a linear scan).
+        // The last segment that starts at or before t (at most S: a linear scan).
         let s = segments.iter().rev().find(|s| s.t <= t).unwrap_or(first);
         let dt = t - s.t;
         (s.x + s.v * dt + s.a * dt * dt * half(), s.v + s.a * dt, s.a)
@@ -182,7 +184,7 @@ mod tests {
             (0.0, 0.0, 0.0, 0.7),
         ] {
             let (a, t1, t2) = two_piece(delta, v0, v1, w).unwrap();
-            let mut p = Profile::start(0.0f64, v0);
+            let mut p: Profile<f64> = Profile::start(0.0f64, v0);
             assert!(p.push(a, t1) && p.push(-a, t2));
             let (x, v) = p.end_state();
             assert!((x - delta).abs() < 1e-12 && (v - v1).abs() < 1e-12, "{delta} {v0} {v1} {w}: {x} {v}");

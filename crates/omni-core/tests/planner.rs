@@ -89,6 +89,48 @@ fn straight_moves_take_the_lp_oracles_bang_bang_time() {
     println!("worst relative difference from the LP oracle: {worst:.1e}");
 }
 
+/// Straight moves whose start and goal move along the line (towards the goal and away from
+/// it, stopping or passing through) are planned in closed form; the general search (which
+/// an across speed of 1e-7 m/s sends them to) takes the same time to 1e-5, and both land on
+/// the goal at its speed.
+#[test]
+fn moving_straight_moves_match_the_general_search() {
+    let (_, planner) = planner(0.1, 0.05);
+    let mut worst: f64 = 0.0;
+    for deg in (0..360).step_by(30) {
+        let (s, c) = (deg as f64).to_radians().sin_cos();
+        for d in [0.05, 1.0, 3.0] {
+            for v0 in [-1.5, -0.3, 0.0, 0.4, 1.2] {
+                for v1 in [0.0, 0.5] {
+                    let start = State { vx: v0 * c, vy: v0 * s, ..State::at_rest(Pose::default()) };
+                    let goal =
+                        State { vx: v1 * c, vy: v1 * s, ..State::at_rest(Pose { x: d * c, y: d * s, heading: 0.0 }) };
+                    let nudged = State { vx: start.vx - 1e-7 * s, vy: start.vy + 1e-7 * c, ..start };
+                    let (Ok((closed, template)), Ok((general, _))) =
+                        (planner.plan_with(&start, &goal), planner.plan_with(&nudged, &goal))
+                    else {
+                        panic!("{deg} deg, {d} m, {v0} -> {v1} m/s: no plan");
+                    };
+                    assert_eq!(template, Template::Straight);
+                    let error = (closed.duration() / general.duration() - 1.0).abs();
+                    worst = worst.max(error);
+                    assert!(
+                        error < 1e-5,
+                        "{deg} deg {d} m {v0}->{v1}: {} vs {}",
+                        closed.duration(),
+                        general.duration()
+                    );
+                    let end = closed.sample(closed.duration()).state;
+                    let miss = ((end.pose.x - goal.pose.x).powi(2) + (end.pose.y - goal.pose.y).powi(2)).sqrt();
+                    let speed = ((end.vx - goal.vx).powi(2) + (end.vy - goal.vy).powi(2)).sqrt();
+                    assert!(miss < 1e-9 && speed < 1e-9, "{deg} deg {d} m {v0}->{v1}: lands {miss} m, {speed} m/s off");
+                }
+            }
+        }
+    }
+    println!("worst relative difference from the general search: {worst:.1e}");
+}
+
 /// The default robot's times (the numbers docs/MOTION.md reports), with the 0.1 margin and
 /// without: 1 m forward, sideways and diagonally, and 1 m forward turning a quarter turn; and
 /// what one acceleration for every direction would cost: the weakest direction (the LP over
