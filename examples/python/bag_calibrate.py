@@ -64,10 +64,4 @@ slipping = slip_flags(bag, log.t, 1.0 / run.scenario["controller"]["rate_hz"])
 print(f"slip flags from /diagnostics: {int(slipping.sum())} of {len(slipping)} rows")
 
 fit = od.calibrate(log, window=1.0, slipping=slipping)
-print(f"{fit.used} of {fit.windows} windows used")
-for k in range(layout.n):
-    print(
-        f"wheel {k}: radius {100 * (fit.radius_scales[k] - 1):+.2f} % (std {100 * fit.radius_std[k]:.2f} %), "
-        f"drive angle {np.degrees(fit.angle_offsets[k]):+.2f} deg (std {np.degrees(fit.angle_std[k]):.2f} deg)"
-    )
-print("corrected layout:", fit.layout)
+print(fit)

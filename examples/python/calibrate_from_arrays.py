@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 import omnidrive as od
 import robot_log
 
@@ -24,10 +22,4 @@ args = p.parse_args()
 log = robot_log.load(args.log) if args.log else robot_log.arrays(od.simulate("calibration_drive"))
 layout = od.scenario_layout("calibration_drive")  # the nominal geometry the firmware uses
 fit = od.calibrate(layout, t=log["t"], wheel_speeds=log["wheel_speeds"], fixes=log["fixes"], slipping=log["slipping"])
-print(f"{fit.used} of {fit.windows} windows used")
-for k in range(layout.n):
-    print(
-        f"wheel {k}: radius {100 * (fit.radius_scales[k] - 1):+.2f} % (std {100 * fit.radius_std[k]:.2f} %), "
-        f"drive angle {np.degrees(fit.angle_offsets[k]):+.2f} deg (std {np.degrees(fit.angle_std[k]):.2f} deg)"
-    )
-print("corrected layout:", fit.layout)
+print(fit)

@@ -214,6 +214,18 @@ class CalibrationFit(_ValueEq):
     windows: int
     used: int
 
+    def __str__(self) -> str:
+        """The fit as a person reads it: the windows used, then per wheel its radius change
+        and drive-angle offset with their standard deviations, then the corrected layout."""
+        lines = [f"{self.used} of {self.windows} windows used"]
+        for k in range(self.layout.n):
+            lines.append(
+                f"wheel {k}: radius {100 * (self.radius_scales[k] - 1):+.2f} % (std {100 * self.radius_std[k]:.2f} %), "
+                f"drive angle {np.degrees(self.angle_offsets[k]):+.2f} deg (std {np.degrees(self.angle_std[k]):.2f} deg)"
+            )
+        lines.append(f"corrected layout: {self.layout}")
+        return "\n".join(lines)
+
 
 def _real(value: Any, name: str) -> float:
     """A real number argument, or a :class:`ShapeError` naming it."""
