@@ -350,6 +350,24 @@ impl<T: Real, const N: usize> Planner<T, N> {
         &self.envelope
     }
 
+    /// Each wheel's force bound every plan keeps to, N (symmetric, the margin applied): the
+    /// envelope's box at the wheel-speed limit (see [`Self::new`]).
+    pub fn force_limits(&self) -> SVector<T, N> {
+        Self::static_limits(&self.envelope)
+    }
+
+    /// The cap on the translational acceleration, m/s^2, when one was set
+    /// ([`Self::with_acceleration_limits`]).
+    pub fn acceleration_cap(&self) -> Option<T> {
+        (self.acceleration_cap < T::max_value().unwrap_or_else(T::one)).then_some(self.acceleration_cap)
+    }
+
+    /// The largest angular acceleration the plans use, rad/s^2 (the envelope's without
+    /// translation, or the controller's limit when lower).
+    pub fn rotation_capacity(&self) -> T {
+        self.rotation_capacity
+    }
+
     /// The force limits the plans use: the envelope's box at the wheel-speed limit, the
     /// tighter side of each wheel (symmetric).
     fn static_limits(envelope: &MotionEnvelope<T, N>) -> SVector<T, N> {

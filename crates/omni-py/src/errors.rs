@@ -21,6 +21,7 @@ import_exception!(omnidrive.errors, NumericOverflowError);
 import_exception!(omnidrive.errors, ScenarioNotFoundError);
 import_exception!(omnidrive.errors, OutputError);
 import_exception!(omnidrive.errors, InternalError);
+import_exception!(omnidrive.errors, PlanningError);
 
 /// Why a call failed.
 #[derive(Debug)]
@@ -37,6 +38,8 @@ pub enum Error {
     Sim { label: Option<String>, source: SimError },
     /// A bad controller argument.
     Controller(String),
+    /// A plan that cannot be made (the envelope leaves no way, a bad margin or goal).
+    Plan(String),
     /// A finite input whose result overflows.
     Overflow(String),
     /// A file that could not be written.
@@ -92,6 +95,7 @@ impl From<Error> for PyErr {
                 }
             }
             Error::Controller(m) => ControllerError::new_err(m),
+            Error::Plan(m) => PlanningError::new_err(m),
             Error::Overflow(m) => NumericOverflowError::new_err(m),
             Error::Output { path, source } => {
                 OutputError::new_err((source.raw_os_error().unwrap_or(0), source.to_string(), path))

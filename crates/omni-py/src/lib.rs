@@ -20,6 +20,7 @@ mod errors;
 mod estimation;
 mod layout;
 mod odometry;
+mod planner;
 mod pool;
 mod replay;
 mod robot;
@@ -47,6 +48,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<controller::StepResult>()?;
     m.add_class::<odometry::PyOdometry>()?;
     m.add_class::<estimation::PyPoseEstimator>()?;
+    m.add_class::<planner::PyPlanner>()?;
+    m.add_class::<planner::PyTrajectory>()?;
+    m.add_function(wrap_pyfunction!(planner::_restore_planner, m)?)?;
+    m.add_function(wrap_pyfunction!(planner::_restore_trajectory, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_scenario_layout_of, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_restore_pose_estimator, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_calibrate, m)?)?;

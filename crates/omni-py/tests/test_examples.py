@@ -36,9 +36,27 @@ def test_every_example_is_tested() -> None:
     scripts = {p.name for p in EXAMPLES.glob("*.py")}
     assert scripts == {
         "robot_log.py", "five_wheels.py", "sweep.py", "estimate_from_arrays.py", "calibrate_from_arrays.py",
-        "wiring.py", "export.py", "sweep_dataframe.py", "bag_calibrate.py",
+        "wiring.py", "export.py", "sweep_dataframe.py", "bag_calibrate.py", "plan_moves.py",
     }
     assert {p.name for p in EXAMPLES.glob("*.ipynb")} == {"tour.ipynb"}
+
+
+def test_plan_moves(tmp_path: Path) -> None:
+    """Each 1 m move from rest to rest peaks below the top speed, so it is the triangle of
+    its direction's acceleration: 2 sqrt(d / a) (a closed form), and never slower than one
+    acceleration for every direction (the weakest); the picture is written."""
+    out = run("plan_moves.py", "--scenario", "mecanum", "--plot", "plan.png", cwd=tmp_path)
+    lines = out.splitlines()
+    weakest = numbers([l for l in lines if l.startswith("weakest")][0])[0]
+    moves = [numbers(l) for l in lines if l.startswith("direction")]
+    assert len(moves) == 8
+    for _deg, duration, accel, *_ in moves:
+        assert duration == pytest.approx(2 * math.sqrt(1.0 / accel), rel=1e-5)
+        assert accel >= weakest - 1e-9
+    single = numbers([l for l in lines if l.startswith("one acceleration")][0])[-1]
+    assert single == pytest.approx(2 * math.sqrt(1.0 / weakest), rel=1e-3)
+    assert max(m[1] for m in moves) <= single + 1e-3
+    assert (tmp_path / "plan.png").stat().st_size > 1000
 
 
 def test_five_wheels(tmp_path: Path) -> None:

@@ -118,21 +118,30 @@ impl<const N: usize> Harness<N> {
 ///
 /// [`SimError::Core`] when omni-core rejects the load-transfer model or the envelope.
 pub fn planner<const N: usize>(s: &Scenario, model: &Model<N>) -> Result<Planner<f64, N>, SimError> {
+    planner_with_margins(s, model, DEFAULT_MARGIN, DEFAULT_SPEED_MARGIN)
+}
+
+/// [`planner`] keeping `margin` of the acceleration envelope and `speed_margin` of the
+/// wheel-speed limit for feedback (shares, 0 to 0.9).
+///
+/// # Errors
+///
+/// As [`planner`], and [`SimError::Core`] for a margin outside `[0, 0.9]`.
+pub fn planner_with_margins<const N: usize>(
+    s: &Scenario,
+    model: &Model<N>,
+    margin: f64,
+    speed_margin: f64,
+) -> Result<Planner<f64, N>, SimError> {
     let c = &model.config;
     let core = |field: &'static str| move |source| SimError::Core { field: field.into(), source };
     let shifting = LoadTransferModel::new(model.robot.layout(), s.robot.mass, s.robot.com_height, s.controller.mu)
         .map_err(core("robot"))?;
     let build = |a: f64| -> Result<Planner<f64, N>, SimError> {
         let grip = shifting.least_limits(a).inf(&c.traction_limits).map(|l| l.max(1e-6));
-        let envelope = MotionEnvelope::new(
-            &model.robot,
-            &c.motors,
-            &grip,
-            c.limits.max_wheel_speed,
-            DEFAULT_MARGIN,
-            DEFAULT_SPEED_MARGIN,
-        )
-        .map_err(core("controller"))?;
+        let envelope =
+            MotionEnvelope::new(&model.robot, &c.motors, &grip, c.limits.max_wheel_speed, margin, speed_margin)
+                .map_err(core("controller"))?;
         Ok(Planner::new(envelope).with_acceleration_limits(a, c.limits.max_angular_acceleration))
     };
     let strongest = |p: &Planner<f64, N>| {

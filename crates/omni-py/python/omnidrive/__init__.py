@@ -14,7 +14,7 @@ speeds) of any real array-like and returns the matching shape. Every error is an
 array([ 0.866, -0.866, -0.866,  0.866])
 """
 
-from ._core import Controller, Layout, Odometry, PoseEstimator, Robot, StepResult, integrate_odometry
+from ._core import Controller, Layout, Odometry, Planner, PoseEstimator, Robot, StepResult, Trajectory, integrate_odometry
 from ._estimation import (
     CalibrationFit,
     EstimatedPath,
@@ -29,6 +29,7 @@ from ._estimation import (
 from ._core import __version__ as __version__
 from ._faults import Faults
 from ._frames import summaries_to_dataframe
+from ._motion import plan
 from ._sim import (
     Replay,
     Scenario,
@@ -56,6 +57,7 @@ from .errors import (
     OmniError,
     OutputError,
     ParamsNotFoundError,
+    PlanningError,
     ScenarioError,
     ScenarioNotFoundError,
     ShapeError,
@@ -81,6 +83,8 @@ __all__ = [
     "OmniError",
     "OutputError",
     "ParamsNotFoundError",
+    "Planner",
+    "PlanningError",
     "PoseEstimator",
     "Replay",
     "Robot",
@@ -91,6 +95,7 @@ __all__ = [
     "ShapeError",
     "SimResult",
     "StepResult",
+    "Trajectory",
     "UnitWarning",
     "WiringReport",
     "analyse_wiring",
@@ -101,6 +106,7 @@ __all__ = [
     "fig10",
     "integrate_odometry",
     "load_scenario",
+    "plan",
     "rim_speed",
     "scenario_for",
     "scenario_layout",

@@ -66,6 +66,13 @@ class InternalError(OmniError, RuntimeError):
     any internal panic into this error, so no ``PanicException`` ever reaches Python."""
 
 
+class PlanningError(OmniError, ValueError):
+    """A motion plan that cannot be made (:class:`omnidrive.Planner`): the envelope leaves
+    no way to the goal (too many motors failed, a start moving and turning faster than the
+    planner handles), a start or goal beyond 1e6, a margin outside [0, 0.9], or a goal
+    twist that turns (every plan ends with no turn rate)."""
+
+
 class MissingDependencyError(OmniError, ImportError):
     """A feature needs an optional package that is not installed (pandas or polars for
     DataFrames, robotpy-wpimath for the WPILib types); also an :class:`ImportError`. The
@@ -105,6 +112,7 @@ __all__ = [
     "OmniError",
     "OutputError",
     "ParamsNotFoundError",
+    "PlanningError",
     "ScenarioError",
     "ScenarioNotFoundError",
     "ShapeError",

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from ._core import Layout
+from ._core import Layout, Trajectory
 from ._estimation import EstimatedPath, estimate
 from ._sim import SimResult
 from ._sim import fig10 as _fig10_data
@@ -176,6 +176,30 @@ def path(result: SimResult, *, ax: Axes | None = None) -> Figure:
         ax.plot([0.0] + [w["x"] for w in wps], [0.0] + [w["y"] for w in wps], "o--", label="waypoints")
     ax.set_aspect("equal", adjustable="datalim")
     _label(ax, "Path", "x (m)", "y (m)")
+    return fig
+
+
+def trajectory(plan: Trajectory, *, samples: int = 200, arrows: int = 9, ax: Axes | None = None) -> Figure:
+    """A planned trajectory (:meth:`omnidrive.Planner.plan`) seen from above: the path of
+    the centre, coloured by speed, with the heading drawn as arrows at ``arrows`` instants
+    evenly spaced in time, and the start and goal."""
+    if not isinstance(plan, Trajectory):
+        raise ShapeError(f"plan: expected an omnidrive.Trajectory, got {type(plan).__name__}")
+    if samples < 2 or arrows < 0:
+        raise ShapeError(f"samples = {samples}, arrows = {arrows}: expected samples >= 2 and arrows >= 0")
+    fig, ax = _axes(ax, (6, 6))
+    r = plan.sample(np.linspace(0.0, plan.duration, samples))
+    speed = np.hypot(r["vx"], r["vy"])
+    points = ax.scatter(r["x"], r["y"], c=speed, s=6, cmap="viridis")
+    fig.colorbar(points, ax=ax, label="speed (m/s)")
+    if arrows:
+        a = plan.sample(np.linspace(0.0, plan.duration, arrows))
+        ax.quiver(a["x"], a["y"], np.cos(a["heading"]), np.sin(a["heading"]), angles="xy", width=0.004,
+                  label="heading (body x axis)")
+    ax.plot(*plan.start[:2], "o", label="start")
+    ax.plot(*plan.goal[:2], "*", markersize=12, label="goal")
+    ax.set_aspect("equal", adjustable="datalim")
+    _label(ax, f"Planned trajectory: {plan.duration:.3f} s ({plan.template})", "x (m)", "y (m)")
     return fig
 
 
