@@ -138,6 +138,8 @@ pub enum PlanError {
     /// No template found a time within the search (the envelope leaves no acceleration
     /// along the line, e.g. with too many motors failed).
     Infeasible,
+    /// The plan asked for takes a start and goal at rest ([`Planner::single_limit`]).
+    Moving,
 }
 
 impl core::fmt::Display for PlanError {
@@ -146,6 +148,7 @@ impl core::fmt::Display for PlanError {
             PlanError::NonFinite => "the start or goal of a plan is not finite",
             PlanError::OutOfRange => "the start or goal of a plan has a number beyond 1e6 (m, m/s, rad, rad/s)",
             PlanError::Infeasible => "no plan within the motion envelope reaches the goal",
+            PlanError::Moving => "this plan takes a start and goal at rest",
         })
     }
 }
@@ -466,26 +469,8 @@ impl<T: Real, const N: usize> Planner<T, N> {
     ///
     /// As [`Self::plan`].
     pub fn plan_with(&self, start: &State<T>, goal: &State<T>) -> Result<(Trajectory<T>, Template), PlanError> {
-        if !start.is_finite() || !goal.is_finite() {
-            return Err(PlanError::NonFinite);
-        }
-        let limit: T = nalgebra::convert(MAX_MAGNITUDE);
-        if start.numbers().iter().chain(goal.numbers().iter()).any(|v| v.abs() > limit) {
-            return Err(PlanError::OutOfRange);
-        }
-        let p0 = Vector2::new(start.pose.x, start.pose.y);
-        let p1 = Vector2::new(goal.pose.x, goal.pose.y);
-        let d = real::sqrt((p1 - p0).norm_squared());
+        let (p0, d, u) = Self::line(start, goal)?;
         let (v_start, v_goal) = (Vector2::new(start.vx, start.vy), Vector2::new(goal.vx, goal.vy));
-        let tiny: T = nalgebra::convert(1e-6);
-        let u = if d > T::zero() {
-            (p1 - p0) / d
-        } else if v_start.norm_squared() > tiny * tiny {
-            v_start / real::sqrt(v_start.norm_squared())
-        } else {
-            let (s, c) = real::sin_cos(start.pose.heading);
-            Vector2::new(c, s)
-        };
         let w = Vector2::new(-u.y, u.x);
         let (v0, v1) = (v_start.dot(&u), v_goal.dot(&u));
         let (q0, q1) = (v_start.dot(&w), v_goal.dot(&w));
@@ -530,6 +515,84 @@ impl<T: Real, const N: usize> Planner<T, N> {
 }
 
 impl<T: Real, const N: usize> Planner<T, N> {
+    /// A start and goal checked (finite, within [`MAX_MAGNITUDE`]), and the line between
+    /// them: the start's position, the distance (m) and the world direction `u` (the start's
+    /// velocity, or else its heading, for a move that stays put).
+    fn line(start: &State<T>, goal: &State<T>) -> Result<(Vector2<T>, T, Vector2<T>), PlanError> {
+        if !start.is_finite() || !goal.is_finite() {
+            return Err(PlanError::NonFinite);
+        }
+        let limit: T = nalgebra::convert(MAX_MAGNITUDE);
+        if start.numbers().iter().chain(goal.numbers().iter()).any(|v| v.abs() > limit) {
+            return Err(PlanError::OutOfRange);
+        }
+        let p0 = Vector2::new(start.pose.x, start.pose.y);
+        let p1 = Vector2::new(goal.pose.x, goal.pose.y);
+        let d = real::sqrt((p1 - p0).norm_squared());
+        let v_start = Vector2::new(start.vx, start.vy);
+        let tiny: T = nalgebra::convert(1e-6);
+        let u = if d > T::zero() {
+            (p1 - p0) / d
+        } else if v_start.norm_squared() > tiny * tiny {
+            v_start / real::sqrt(v_start.norm_squared())
+        } else {
+            let (s, c) = real::sin_cos(start.pose.heading);
+            Vector2::new(c, s)
+        };
+        Ok((p0, d, u))
+    }
+
+    /// The weakest direction's acceleration (m/s^2) and top speed (m/s) without turning: the
+    /// most a planner with one acceleration and one speed for every direction may use. Exact:
+    /// the slice's facet nearest the origin (`h / |n|`, or the acceleration cap) and the
+    /// longest row of `D` (`s_max / |d_i|`).
+    pub fn weakest(&self) -> (T, T) {
+        let accel = self
+            .slice
+            .iter()
+            .flatten()
+            .filter(|(_, len, _)| *len > T::zero())
+            .fold(self.acceleration_cap, |m, (_, len, h)| real::min(m, *h / *len));
+        let peak = self.rows.iter().fold(T::zero(), |m, (r, _)| real::max(m, real::sqrt(r.norm_squared())));
+        let speed = if peak > T::zero() {
+            self.envelope.wheel_speed_limit() / peak
+        } else {
+            T::max_value().unwrap_or_else(T::one)
+        };
+        (accel, speed)
+    }
+
+    /// The plan a planner with one limit for every direction makes, for comparison (what a
+    /// WPILib user configures): the translation along the line a trapezoid with the weakest
+    /// direction's acceleration and top speed ([`Self::weakest`]), as WPILib's
+    /// `TrapezoidProfile` computes it, and the heading its own trapezoid with the rotation's
+    /// capacity and top rate, each finishing in its own time (a `HolonomicDriveController`'s
+    /// rotation profile runs beside the translation's). Neither shares the wheels' budget
+    /// with the other, so a move that turns may ask for more than the envelope holds.
+    ///
+    /// # Errors
+    ///
+    /// [`PlanError::Moving`] unless the start and goal are at rest; otherwise as
+    /// [`Self::plan`].
+    pub fn single_limit(&self, start: &State<T>, goal: &State<T>) -> Result<Trajectory<T>, PlanError> {
+        let (origin, d, u) = Self::line(start, goal)?;
+        let zero = T::zero();
+        if [start.vx, start.vy, start.omega, goal.vx, goal.vy, goal.omega].iter().any(|v| *v != zero) {
+            return Err(PlanError::Moving);
+        }
+        let (accel, speed) = self.weakest();
+        if accel <= zero || self.rotation_capacity <= zero {
+            return Err(PlanError::Infeasible);
+        }
+        let translation = trapezoid(accel, speed, d, zero);
+        let turn = wrap_angle(goal.pose.heading - start.pose.heading);
+        let heading = trapezoid(self.rotation_capacity, self.rotation_speed, turn, start.pose.heading);
+        let duration = real::max(translation.duration(), heading.duration());
+        let mut across = Profile::start(zero, zero);
+        let _ = across.push_until(zero, duration);
+        Ok(Trajectory { origin, along: u, translation, across, heading, duration })
+    }
+
     /// The body direction of the world direction `u` at heading `psi`: `R(-psi) u`.
     fn body_direction(u: &Vector2<T>, psi: T) -> Vector2<T> {
         let (s, c) = real::sin_cos(psi);
@@ -1107,6 +1170,18 @@ fn bang_bang<T: Real>(a: T, top: T, v0: T, v1: T, d: T) -> (T, T) {
     let rise_fall = (two * top - v0 - v1) / a;
     let covered = (two * top * top - ends) / (two * a);
     (rise_fall + (d - covered) / top, top)
+}
+
+/// The rest-to-rest trapezoid from `start` over `distance` (either sign) with acceleration
+/// `a` and top speed `top` (both positive): accelerate, cruise, decelerate.
+fn trapezoid<T: Real, const S: usize>(a: T, top: T, distance: T, start: T) -> Profile<T, S> {
+    let zero = T::zero();
+    let (time, peak) = bang_bang(a, top, zero, zero, distance.abs());
+    let rise = peak / a;
+    let a = a * sign(distance);
+    let mut p = Profile::start(start, zero);
+    let _ = p.push_until(a, rise) && p.push_until(zero, time - rise) && p.push_until(-a, time);
+    p
 }
 
 /// Appends a phase (at most five).

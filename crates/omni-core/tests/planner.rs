@@ -295,3 +295,50 @@ fn edge_cases_are_planned_or_refused() {
     assert_eq!(planner.plan(&far, &at(1.0, 0.0)), Err(PlanError::OutOfRange));
     assert_eq!(planner.plan(&at(0.0, f64::NAN), &at(1.0, 0.0)), Err(PlanError::NonFinite));
 }
+
+/// The single-limit baseline: its acceleration and speed are the weakest direction's (the
+/// least over 3,600 directions of the LP-checked capacity and of `s_max / max |D e|`, which
+/// it may only undercut by the sampling), its translation is the trapezoid with those limits
+/// (closed form here), its heading a trapezoid of its own; it refuses moving starts.
+#[test]
+fn the_single_limit_baseline_uses_the_weakest_direction() {
+    let (robot, planner) = planner(0.1, 0.05);
+    let (accel, speed) = planner.weakest();
+    let (mut least_accel, mut least_speed) = (f64::INFINITY, f64::INFINITY);
+    for k in 0..3600 {
+        let (s, c) = (k as f64 * std::f64::consts::TAU / 3600.0).sin_cos();
+        let e = nalgebra::Vector2::new(c, s);
+        least_accel = least_accel.min(planner.capacity(&e));
+        let peak = wheel_speeds(&robot, &Twist::new(c, s, 0.0)).abs().max();
+        least_speed = least_speed.min(MAX_WHEEL_SPEED * 0.95 / peak);
+    }
+    assert!(accel <= least_accel + 1e-12 && accel > least_accel * (1.0 - 1e-5), "{accel} vs {least_accel}");
+    assert!(speed <= least_speed + 1e-12 && speed > least_speed * (1.0 - 1e-5), "{speed} vs {least_speed}");
+    for (x, y, turn) in [(1.0, 0.0, 0.0), (0.0, 3.0, 0.0), (-2.0, 2.0, 1.5), (0.0, 0.0, -2.0), (6.0, 1.0, 3.0)] {
+        let start = State::at_rest(Pose { x: 0.5, y: 0.5, heading: 0.2 });
+        let goal = State::at_rest(Pose { x: 0.5 + x, y: 0.5 + y, heading: 0.2 + turn });
+        let t = planner.single_limit(&start, &goal).unwrap();
+        let d: f64 = f64::hypot(x, y);
+        let rotation = (2.0 * (turn.abs() / planner.rotation_capacity()).sqrt()).min(f64::INFINITY);
+        let oracle = trapezoid(d, accel, speed);
+        assert!(
+            (t.translation().duration() - oracle).abs() < 1e-12,
+            "{x}, {y}: {} vs {oracle}",
+            t.translation().duration()
+        );
+        assert!(t.duration() >= oracle - 1e-12 && t.heading().duration() <= rotation + 1e-12);
+        let end = t.sample(t.duration());
+        assert!((end.state.pose.x - goal.pose.x).abs() < 1e-9 && (end.state.pose.y - goal.pose.y).abs() < 1e-9);
+        assert!((end.state.pose.heading - goal.pose.heading).abs() < 1e-9);
+        // Never faster than the planner along the line.
+        assert!(
+            t.translation().duration()
+                >= planner.plan(&start, &State::at_rest(Pose { heading: 0.2, ..goal.pose })).unwrap().duration() - 1e-9
+        );
+    }
+    let moving = State { vx: 0.1, ..State::at_rest(Pose::default()) };
+    assert_eq!(
+        planner.single_limit(&moving, &State::at_rest(Pose::default())),
+        Err(omni_core::planner::PlanError::Moving)
+    );
+}

@@ -32,6 +32,8 @@ trait DynPlanner: Send + Sync {
     fn acceleration_cap(&self) -> Option<f64>;
     fn rotation_capacity(&self) -> f64;
     fn capacity(&self, direction: f64) -> f64;
+    fn single_limit(&self, start: &State<f64>, goal: &State<f64>) -> std::result::Result<Trajectory<f64>, PlanError>;
+    fn weakest(&self) -> (f64, f64);
 }
 
 impl<const N: usize> DynPlanner for Planner<f64, N> {
@@ -57,6 +59,12 @@ impl<const N: usize> DynPlanner for Planner<f64, N> {
     fn capacity(&self, direction: f64) -> f64 {
         let (s, c) = direction.sin_cos();
         Planner::capacity(self, &Vector2::new(c, s))
+    }
+    fn single_limit(&self, start: &State<f64>, goal: &State<f64>) -> std::result::Result<Trajectory<f64>, PlanError> {
+        Planner::single_limit(self, start, goal)
+    }
+    fn weakest(&self) -> (f64, f64) {
+        Planner::weakest(self)
     }
 }
 
@@ -135,7 +143,14 @@ fn rows(obj: Option<&Bound<'_, PyAny>>, width: usize, name: &str) -> Result<Opti
     Ok(Some((out, b.single)))
 }
 
-fn template_name(t: Template) -> &'static str {
+fn template_name(t: Option<Template>) -> &'static str {
+    match t {
+        None => "single_limit",
+        Some(t) => template_name_of(t),
+    }
+}
+
+fn template_name_of(t: Template) -> &'static str {
     match t {
         Template::Straight => "straight",
         Template::Sweep => "sweep",
@@ -167,7 +182,7 @@ impl PyPlanner {
         match slf.get().inner.plan_with(&s, &g) {
             Ok((inner, template)) => Ok(PyTrajectory {
                 inner,
-                template,
+                template: Some(template),
                 planner: slf.clone().unbind(),
                 start: (start, start_twist.unwrap_or([0.0; 3])),
                 goal: (goal, goal_twist.unwrap_or([0.0; 3])),
@@ -300,6 +315,40 @@ impl PyPlanner {
         })?)
     }
 
+    /// The weakest direction's acceleration (m/s^2) and top speed (m/s): what one limit for
+    /// every direction may use.
+    #[getter]
+    fn weakest(&self) -> (f64, f64) {
+        self.inner.weakest()
+    }
+
+    /// For comparison: the plan with one acceleration and one speed for every direction (the
+    /// weakest's), a WPILib `TrapezoidProfile` along the line and another for the heading,
+    /// from `start` to `goal` (world poses, both at rest), template "single_limit".
+    fn single_limit(
+        slf: &Bound<'_, Self>,
+        start: &Bound<'_, PyAny>,
+        goal: &Bound<'_, PyAny>,
+    ) -> PyResult<PyTrajectory> {
+        Ok(guard(|| {
+            let py = slf.py();
+            let s = pose(py, Some(start), None)?.unwrap_or([0.0; 3]);
+            let g = pose(py, Some(goal), None)?.unwrap_or([0.0; 3]);
+            let inner = slf
+                .get()
+                .inner
+                .single_limit(&state(s, None), &state(g, None))
+                .map_err(|e| Error::Plan(e.to_string()))?;
+            Ok(PyTrajectory {
+                inner,
+                template: None,
+                planner: slf.clone().unbind(),
+                start: (s, [0.0; 3]),
+                goal: (g, [0.0; 3]),
+            })
+        })?)
+    }
+
     /// Plans for many moves at once: `starts` and `goals` `(k, 3)` (or one row, used for
     /// every move), `start_twists` and `goal_twists` likewise; a list of trajectories. A move
     /// that cannot be planned raises, naming its row.
@@ -370,14 +419,16 @@ impl PyPlanner {
 #[pyclass(name = "Trajectory", module = "omnidrive", frozen)]
 pub struct PyTrajectory {
     inner: Trajectory<f64>,
-    template: Template,
+    /// The planner's template; None for a single-limit plan.
+    template: Option<Template>,
     planner: Py<PyPlanner>,
     start: ([f64; 3], [f64; 3]),
     goal: ([f64; 3], [f64; 3]),
 }
 
-/// What rebuilds a trajectory: its planner, the start and its twist, the goal and its twist.
-type TrajectoryArgs = (Py<PyPlanner>, [f64; 3], [f64; 3], [f64; 3], [f64; 3]);
+/// What rebuilds a trajectory: its planner, the start and its twist, the goal and its twist,
+/// and whether it is a single-limit plan.
+type TrajectoryArgs = (Py<PyPlanner>, [f64; 3], [f64; 3], [f64; 3], [f64; 3], bool);
 
 /// The reference columns, in order.
 const COLUMNS: [&str; 9] = ["x", "y", "heading", "vx", "vy", "omega", "ax", "ay", "omega_dot"];
@@ -403,7 +454,7 @@ impl PyTrajectory {
     }
 
     /// The heading template the planner chose ("straight", "sweep", "early", "late",
-    /// "middle" or "cruise").
+    /// "middle" or "cruise"; "single_limit" for `Planner.single_limit`'s plans).
     #[getter]
     fn template(&self) -> &'static str {
         template_name(self.template)
@@ -480,18 +531,37 @@ impl PyTrajectory {
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> Reduce<'py, TrajectoryArgs> {
         let restore = py.import("omnidrive._core")?.getattr("_restore_trajectory")?;
-        Ok((restore, (self.planner.clone_ref(py), self.start.0, self.start.1, self.goal.0, self.goal.1)))
+        let single = self.template.is_none();
+        Ok((restore, (self.planner.clone_ref(py), self.start.0, self.start.1, self.goal.0, self.goal.1, single)))
     }
 }
 
 /// Rebuilds a pickled trajectory by planning it again (plans are deterministic).
 #[pyfunction]
+#[pyo3(signature = (planner, start, start_twist, goal, goal_twist, single_limit = false))]
 pub fn _restore_trajectory(
     planner: &Bound<'_, PyPlanner>,
     start: [f64; 3],
     start_twist: [f64; 3],
     goal: [f64; 3],
     goal_twist: [f64; 3],
+    single_limit: bool,
 ) -> PyResult<PyTrajectory> {
-    Ok(guard(|| PyPlanner::plan_one(planner, (start, Some(start_twist)), (goal, Some(goal_twist)), None))?)
+    Ok(guard(|| {
+        if single_limit {
+            let inner = planner
+                .get()
+                .inner
+                .single_limit(&state(start, None), &state(goal, None))
+                .map_err(|e| Error::Plan(e.to_string()))?;
+            return Ok(PyTrajectory {
+                inner,
+                template: None,
+                planner: planner.clone().unbind(),
+                start: (start, [0.0; 3]),
+                goal: (goal, [0.0; 3]),
+            });
+        }
+        PyPlanner::plan_one(planner, (start, Some(start_twist)), (goal, Some(goal_twist)), None)
+    })?)
 }

@@ -185,6 +185,36 @@ def test_bad_input_is_a_typed_error() -> None:
     assert issubclass(PlanningError, ValueError)
 
 
+@pytest.mark.parametrize("scenario", PRESETS)
+def test_the_single_limit_baseline_is_wpilibs_trapezoid_profile(scenario: str | None) -> None:
+    """``Planner.single_limit`` along the line is WPILib's own ``TrapezoidProfile``
+    (robotpy-wpimath, an independent implementation) with the weakest direction's
+    acceleration and speed, and its heading another with the rotation's limits; the
+    weakest direction's acceleration is the least ``capacity`` over 720 directions."""
+    wpimath = pytest.importorskip("wpimath.trajectory")
+    planner = omnidrive.Planner(scenario)
+    accel, speed = planner.weakest
+    assert accel <= min(planner.capacity(a) for a in np.linspace(0, 2 * np.pi, 720, endpoint=False)) + 1e-12
+    for goal in [(1.0, 0.0, 0.0), (0.0, 3.0, 0.0), (-2.0, 2.0, 1.5), (6.0, -1.0, -2.5)]:
+        t = planner.single_limit((0, 0, 0), goal)
+        assert t.template == "single_limit"
+        d = math.hypot(goal[0], goal[1])
+        line = wpimath.TrapezoidProfile(wpimath.TrapezoidProfile.Constraints(speed, accel))
+        times = np.linspace(0, t.duration, 50)
+        got = t.sample(times)
+        for k, time in enumerate(times):
+            want = line.calculate(float(time), wpimath.TrapezoidProfile.State(0, 0), wpimath.TrapezoidProfile.State(d, 0))
+            along = (got["x"][k] * goal[0] + got["y"][k] * goal[1]) / d
+            assert along == pytest.approx(want.position, abs=1e-9)
+            assert math.hypot(got["vx"][k], got["vy"][k]) == pytest.approx(abs(want.velocity), abs=1e-9)
+        assert line.totalTime() <= t.duration + 1e-12
+        assert t.sample(t.duration)["heading"] == pytest.approx(goal[2], abs=1e-9)
+    again = pickle.loads(pickle.dumps(t))
+    assert again.duration == t.duration and again.template == "single_limit"
+    with pytest.raises(PlanningError, match="1e6"):
+        planner.single_limit((0, 0, 0), (1e7, 0, 0))
+
+
 def test_headings_in_degrees() -> None:
     """As every angle argument: a ``_deg`` keyword, and a whole number beyond a turn warns."""
     planner = omnidrive.Planner()

@@ -25,7 +25,7 @@ impl<'a, const N: usize> CommandSource<'a, N> {
     /// A source for `spec`, at its first waypoint; `planner` is the robot's, used when the
     /// spec asks for the planned follower.
     pub fn new(spec: &'a CommandSpec, planner: Option<Planner<f64, N>>) -> Self {
-        let planner = planner.filter(|_| spec.follower == FollowerKind::Planned);
+        let planner = planner.filter(|_| spec.follower != FollowerKind::Proportional);
         Self { spec, waypoint: 0, planner, plan: None }
     }
 
@@ -73,8 +73,8 @@ impl<'a, const N: usize> CommandSource<'a, N> {
         }
     }
 
-    /// The planned follower: each waypoint is reached at rest along a trajectory planned from
-    /// the previous waypoint (the first from where the camera sees the robot); the command is
+    /// The planned follower (and the single-limit one, with its plans): each waypoint is
+    /// reached at rest along a trajectory planned from the previous waypoint (the first from where the camera sees the robot); the command is
     /// the trajectory's twist `lead` s ahead plus `pose_gain` times the pose error against the
     /// reference at the frame's capture time (so the camera's latency does not read as an
     /// error). The next waypoint is planned when the trajectory is over and the robot within
@@ -92,7 +92,11 @@ impl<'a, const N: usize> CommandSource<'a, N> {
                     Some(previous) => previous,
                     None => State::at_rest(Pose { x: pose.x, y: pose.y, heading: pose.heading }),
                 };
-                match planner.plan(&start, &goal) {
+                let planned = match c.follower {
+                    FollowerKind::SingleLimit => planner.single_limit(&start, &goal),
+                    _ => planner.plan(&start, &goal),
+                };
+                match planned {
                     Ok(trajectory) => self.plan = Some((trajectory, t)),
                     // No way there within the envelope: stand still.
                     Err(_) => return Command::field(Twist::zero()),

@@ -448,6 +448,10 @@ pub enum FollowerKind {
     Proportional,
     /// Along omni-core's planned trajectory to each waypoint.
     Planned,
+    /// Along the plan of one acceleration and one speed for every direction (the weakest
+    /// direction's: omni-core's `Planner::single_limit`, what a WPILib user configures),
+    /// tracked as `Planned` is: for comparison only.
+    SingleLimit,
 }
 
 /// A fault scheduled in time.

@@ -204,7 +204,7 @@ impl<'a, const N: usize> World<'a, N> {
         let dt = 1.0 / s.controller.rate_hz;
         let delay = s.controller.sensor_delay;
         let planner = match s.command.follower {
-            FollowerKind::Planned => Some(planner(s, model)?),
+            FollowerKind::Planned | FollowerKind::SingleLimit => Some(planner(s, model)?),
             FollowerKind::Proportional => None,
         };
         Ok(Self {
