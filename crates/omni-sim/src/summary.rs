@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use crate::log::Log;
 use crate::plant::Plant;
-use crate::scenario::Scenario;
+use crate::scenario::{CommandSpec, Scenario};
 
 /// Slip events closer than this are one event, s.
 const MERGE_GAP: f64 = 0.02;
@@ -115,9 +115,32 @@ pub struct Summary {
     pub wiring_runner_up_wheels: Option<Vec<usize>>,
     /// The verdict's unexplained share of the measurements (0 is a perfect fit).
     pub wiring_misfit: Option<f64>,
+    /// Per waypoint (waypoint runs only; empty otherwise), in order: how its leg went.
+    pub waypoints: Vec<WaypointOutcome>,
     /// Simulated seconds per wall-clock second (set by the caller that timed the run).
     pub sim_seconds_per_wall_second: Option<f64>,
 }
+
+/// How one waypoint's leg went, on the true pose. The leg starts when the previous waypoint
+/// was reached (the first at 0 s) and ends when this one is: an intermediate waypoint when
+/// the robot first comes within the tolerance of it; the last when it is within the
+/// tolerance and [`GOAL_HEADING_DEG`] of its heading and stays there to the end of the run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WaypointOutcome {
+    /// Time from the leg's start to reaching the waypoint, s; `None` when it was never
+    /// reached (or, for the last, not held to the end).
+    pub time_to_goal_s: Option<f64>,
+    /// How far the robot went past the waypoint along the leg's direction (from the previous
+    /// waypoint, the first from the start), m; 0 when it never passed it.
+    pub overshoot_m: f64,
+    /// The largest slip speed of any wheel during the leg, m/s.
+    pub peak_slip_mps: f64,
+    /// Ground-truth slip events that began during the leg.
+    pub slip_events: usize,
+}
+
+/// The heading tolerance of the last waypoint's `time_to_goal_s`, degrees.
+pub const GOAL_HEADING_DEG: f64 = 1.0;
 
 fn rms(x: &[f64]) -> f64 {
     let v: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
@@ -251,8 +274,66 @@ pub fn summarize<const N: usize>(s: &Scenario, log: &Log, plant: &Plant<N>) -> S
         wiring_runner_up: None,
         wiring_runner_up_wheels: None,
         wiring_misfit: None,
+        waypoints: if waypoints { waypoint_outcomes(command, log, &events, &slips) } else { Vec::new() },
         sim_seconds_per_wall_second: None,
     }
+}
+
+/// Each waypoint's [`WaypointOutcome`] from the log (true pose `x`, `y`, `heading`).
+fn waypoint_outcomes(
+    command: &CommandSpec,
+    log: &Log,
+    events: &[(f64, f64)],
+    slips: &[&[f64]],
+) -> Vec<WaypointOutcome> {
+    let col = |name: &str| log.column(name).unwrap_or(&[]);
+    let (t, x, y, h) = (col("t"), col("x"), col("y"), col("heading"));
+    let count = command.waypoints.len();
+    let mut out = Vec::with_capacity(count);
+    let (mut from, mut start_row, mut start_time) = ((0.0, 0.0), 0usize, 0.0);
+    for (k, w) in command.waypoints.iter().enumerate() {
+        let last = k + 1 == count;
+        let off = |r: usize| (x[r] - w.x).hypot(y[r] - w.y);
+        let turn = |r: usize| omni_core::odometry::wrap_angle(h[r] - w.heading_deg.to_radians()).abs().to_degrees();
+        let rows = start_row..t.len();
+        let reached = if last {
+            // Within both tolerances from some row on, to the end.
+            let outside = rows.clone().rev().find(|&r| off(r) > command.tolerance || turn(r) > GOAL_HEADING_DEG);
+            match outside {
+                None if start_row < t.len() => Some(start_row),
+                Some(r) if r + 1 < t.len() => Some(r + 1),
+                _ => None,
+            }
+        } else {
+            rows.clone().find(|&r| off(r) <= command.tolerance)
+        };
+        let end_row = if last { t.len() } else { reached.map_or(t.len(), |r| r + 1) };
+        let leg = (w.x - from.0, w.y - from.1);
+        let length = leg.0.hypot(leg.1);
+        let overshoot = if length > 0.0 {
+            (start_row..end_row).map(|r| ((x[r] - w.x) * leg.0 + (y[r] - w.y) * leg.1) / length).fold(0.0, f64::max)
+        } else {
+            0.0
+        };
+        let peak = slips
+            .iter()
+            .map(|s| s.get(start_row..end_row).unwrap_or(&[]).iter().fold(0.0f64, |m, v| m.max(v.abs())))
+            .fold(0.0, f64::max);
+        let end_time = if end_row < t.len() { t[end_row] } else { f64::INFINITY };
+        let slip_events = events.iter().filter(|(a, _)| *a >= start_time && *a < end_time).count();
+        out.push(WaypointOutcome {
+            time_to_goal_s: reached.map(|r| t[r] - start_time),
+            overshoot_m: overshoot,
+            peak_slip_mps: peak,
+            slip_events,
+        });
+        match reached {
+            Some(r) => (start_row, start_time) = (r, t[r]),
+            None => (start_row, start_time) = (t.len(), f64::INFINITY),
+        }
+        from = (w.x, w.y);
+    }
+    out
 }
 
 /// The mean and largest tick-to-tick change of the commanded forces in cruise (see
@@ -380,6 +461,16 @@ impl Summary {
         }
         if let Some(speed) = self.sim_seconds_per_wall_second {
             rows.push(("speed".into(), format!("{speed:.0} simulated seconds per wall-clock second")));
+        }
+        for (k, w) in self.waypoints.iter().enumerate() {
+            let time = w.time_to_goal_s.map_or_else(|| "never reached".to_string(), |t| format!("{t:.3} s"));
+            rows.push((
+                format!("waypoint {k}"),
+                format!(
+                    "{time}, overshoot {:.3} m, peak slip {:.3} m/s, {} slip events",
+                    w.overshoot_m, w.peak_slip_mps, w.slip_events
+                ),
+            ));
         }
         let width = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         rows.iter().map(|(k, v)| format!("{k:<width$}  {v}\n")).collect()

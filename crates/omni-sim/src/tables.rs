@@ -114,6 +114,11 @@ pub const SUMMARY_KEYS: &[(&str, &str, &str)] = &[
     ("wheel_lift_at_s", "s", "the first time a wheel lifted (None: never)"),
     ("wheel_lift_wheel", "wheel", "that wheel"),
     ("motor_failure_detected_after_ms", "ms", "time from a motor failure to the firmware dropping it (None: never)"),
+    (
+        "waypoints",
+        "-",
+        "per waypoint in order (waypoint runs; else empty): time_to_goal_s (s from reaching the previous one; the last within the tolerance and 1 degree and staying; None: never), overshoot_m past it along the leg, peak_slip_mps, slip_events during the leg",
+    ),
     ("energy_balance_error_j", "J", "the mechanical energy balance's error at the end"),
     ("solver_iterations_max", "count", "largest Newton iterations per plant step"),
     (

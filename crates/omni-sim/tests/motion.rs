@@ -19,6 +19,11 @@ fn go(follower: FollowerKind, x: f64, y: f64, heading_deg: f64) -> (f64, usize) 
     let r = run(&s, &mut |_| {}).unwrap();
     let settled = settling_time(&r, x, y, heading_deg);
     assert!(settled < 3.5, "{follower:?} to ({x}, {y}, {heading_deg}) never settled");
+    // The summary's time to goal is this, one log row later (the first row inside).
+    let [w] = r.summary.waypoints.as_slice() else { panic!("{:?}", r.summary.waypoints) };
+    let step = s.sim.log_every as f64 / s.controller.rate_hz;
+    assert!(w.time_to_goal_s.is_some_and(|t| (t - settled - step).abs() < 1e-9), "{w:?} against {settled}");
+    assert_eq!(w.slip_events, r.summary.slip_events);
     (settled, r.summary.slip_events)
 }
 
@@ -82,6 +87,15 @@ fn the_planned_square_is_done_sooner() {
     let mut proportional = planned.clone();
     proportional.command.follower = FollowerKind::Proportional;
     let (a, b) = (run(&planned, &mut |_| {}).unwrap(), run(&proportional, &mut |_| {}).unwrap());
+    // Per waypoint: every corner reached, the legs' slip events adding up to the run's, the
+    // last leg's time to goal the settling time (less the legs before it).
+    for r in [&a, &b] {
+        let w = &r.summary.waypoints;
+        assert_eq!(w.len(), planned.command.waypoints.len());
+        assert!(w.iter().all(|w| w.time_to_goal_s.is_some() && w.overshoot_m >= 0.0), "{w:?}");
+        assert_eq!(w.iter().map(|w| w.slip_events).sum::<usize>(), r.summary.slip_events);
+        println!("{}", r.summary.table());
+    }
     let (ta, tb) = (settling_time(&a, 0.0, 0.0, 360.0), settling_time(&b, 0.0, 0.0, 360.0));
     println!(
         "planned {ta:.3} s, {} slip events; proportional {tb:.3} s, {}",
