@@ -36,9 +36,10 @@
 //! **Bounded work.** A move with no turn whose start and goal velocities lie along the line
 //! is the trapezoid in closed form. Otherwise, per template, the time is found by bracketing
 //! (at most 41 doublings) and a safeguarded secant iteration on the distance the bang-bang
-//! covers (at most [`MAX_ITERATIONS`] steps), for the fastest profile and, when its time
-//! leaves the slowest short, for the slowest; a template that cannot beat the best so far is
-//! dropped after one evaluation. Everything else is closed form. No allocation, no panic.
+//! covers (at most [`MAX_ITERATIONS`] steps), twice (the fastest and the slowest profile);
+//! everything else is closed form. No allocation, no panic. (The distance a template's
+//! profile covers is not always monotone in the duration, so a template cannot be dropped
+//! early on one evaluation against the best so far: that made some plans up to 27 % slower.)
 //!
 //! # Frames and units
 //!
@@ -410,8 +411,9 @@ impl<T: Real, const N: usize> Planner<T, N> {
         best
     }
 
-    /// The top speed along the body direction `e` with no rotation, m/s.
-    fn top_speed(&self, e: &Vector2<T>) -> T {
+    /// The top speed along the body direction `e` (unit) with no rotation, m/s: the
+    /// wheel-speed limit (less its margin) over the fastest wheel's share of that motion.
+    pub fn top_speed(&self, e: &Vector2<T>) -> T {
         let smax = self.envelope.wheel_speed_limit();
         let peak = self.rows.iter().fold(T::zero(), |m, (r, _)| real::max(m, r.dot(e).abs()));
         if peak > T::zero() { smax / peak } else { T::max_value().unwrap_or_else(T::one) }
@@ -502,7 +504,7 @@ impl<T: Real, const N: usize> Planner<T, N> {
             [Template::Straight, Template::Sweep, Template::Early, Template::Late, Template::Middle, Template::Cruise]
         {
             let Some(shape) = self.shape(template, &u, psi0, delta, omega0) else { continue };
-            if let Some(t) = self.solve(&shape, &motion, best.as_ref().map(|(b, _, _)| *b))
+            if let Some(t) = self.solve(&shape, &motion)
                 && best.as_ref().is_none_or(|(b, _, _)| t < *b)
             {
                 best = Some((t, shape, template));
@@ -693,19 +695,26 @@ impl<T: Real, const N: usize> Planner<T, N> {
     /// The plan of a move along its line with no turn and no motion across the line, in
     /// closed form: the trapezoid (accelerate at the direction's capacity, cruise at its top
     /// speed, decelerate) that the general search converges to, when that trapezoid does not
-    /// overshoot the goal (`None` otherwise, and for a goal speed beyond the top speed: the
-    /// general search decides those).
+    /// overshoot the goal (`None` otherwise, and for a start faster than the top speed
+    /// towards the goal or a goal speed beyond it: the general search decides those). A start
+    /// moving away from the goal faster than the top speed turns round within the limit.
     /// The move is `d` m along `u` from speed `v0` to `v1` at the heading `psi`.
     fn straight(&self, origin: Vector2<T>, u: &Vector2<T>, psi: T, (d, v0, v1): (T, T, T)) -> Option<Trajectory<T>> {
         let e = Self::body_direction(u, psi);
         let a = self.capacity(&e);
-        let top = real::max(self.top_speed(&e), v0.abs());
-        if !a.is_finite() || a <= T::zero() || !top.is_finite() || v1.abs() > top {
+        let top = self.top_speed(&e);
+        // A start faster than the top speed towards the goal, or a goal speed beyond it: the
+        // general search decides (the trapezoid holds only from within the limit).
+        if !a.is_finite() || a <= T::zero() || !top.is_finite() || v0 > top || v1.abs() > top {
             return None;
         }
         let (fast, peak) = bang_bang(a, top, v0, v1, d);
-        let (slow, _) = bang_bang(a, top, -v0, -v1, -d);
-        if slow > fast || !fast.is_finite() {
+        // The slowest profile must reach back to the goal at the same time: the distances a
+        // duration allows run from the slowest profile's to the fastest's, and neither is
+        // monotone in the duration when the speeds point away from the goal.
+        let slack: T = nalgebra::convert::<f64, T>(1e-9) * (T::one() + d.abs());
+        let back = trapezoid_reach(a, top, -v0, -v1, fast).is_some_and(|r| r + d >= -slack);
+        if !back || !fast.is_finite() {
             return None;
         }
         let mut translation = Profile::start(T::zero(), v0);
@@ -841,7 +850,9 @@ impl<T: Real, const N: usize> Planner<T, N> {
         for (k, phase) in phases.iter().enumerate() {
             let dt = bound(k + 1) - bound(k);
             let (c_top, cap) = self.phase_limits(phase, loads, zero)?;
-            let cap = if k == 0 { real::max(cap, v0.abs()) } else { cap };
+            // A start faster than the cap towards the goal keeps its speed in the first
+            // phase (the profile cannot jump down); one moving away needs no raised cap.
+            let cap = if k == 0 { real::max(cap, v0) } else { cap };
             let start = *p.forward.get(k)?;
             let (c, _) = self.phase_limits(phase, loads, real::min(cap, start.abs() + c_top * dt))?;
             *p.caps.get_mut(k)? = cap;
@@ -874,32 +885,24 @@ impl<T: Real, const N: usize> Planner<T, N> {
     }
 
     /// The least duration whose fastest profile (of `m` along `sign` times the line) covers
-    /// at least `sign d`, found by a safeguarded secant (Illinois) iteration inside a bracket:
-    /// `below`, a duration known too short (0 when none is known), and `above`, one known
-    /// long enough, or else found by doubling `guess` (at most 41 times); `None` when none is
-    /// found.
-    fn least_duration(&self, shape: &Shape<T>, m: &Motion<T>, sign: T, below: T, above: Bracket<T>) -> Option<T> {
+    /// at least `sign d`, found by bracketing and a safeguarded secant (Illinois) iteration;
+    /// `None` when none is found.
+    fn least_duration(&self, shape: &Shape<T>, m: &Motion<T>, sign: T, guess: T) -> Option<T> {
         let f = |t: T| self.reach(shape, m, sign, t).map(|x| x - m.d * sign);
         let two: T = nalgebra::convert(2.0);
-        let (mut lo, mut f_lo): (T, Option<T>) = (below, None);
-        let (mut hi, mut f_hi) = match above {
-            Bracket::Known(t, v) => (t, Some(v)),
-            Bracket::Guess(guess) => {
-                let mut hi = real::max(guess, nalgebra::convert(1e-3));
-                let mut f_hi = f(hi);
-                let mut grow = 0;
-                while f_hi.is_none_or(|v| v < T::zero()) {
-                    (lo, f_lo) = (hi, f_hi);
-                    hi *= two;
-                    f_hi = f(hi);
-                    grow += 1;
-                    if grow > 40 {
-                        return None;
-                    }
-                }
-                (hi, f_hi)
+        let (mut lo, mut f_lo): (T, Option<T>) = (T::zero(), None);
+        let mut hi = real::max(guess, nalgebra::convert(1e-3));
+        let mut f_hi = f(hi);
+        let mut grow = 0;
+        while f_hi.is_none_or(|v| v < T::zero()) {
+            (lo, f_lo) = (hi, f_hi);
+            hi *= two;
+            f_hi = f(hi);
+            grow += 1;
+            if grow > 40 {
+                return None;
             }
-        };
+        }
         let tol = real::max(T::default_epsilon() * nalgebra::convert(256.0), nalgebra::convert(1e-9));
         let mut side = 0i8;
         for _ in 0..MAX_ITERATIONS {
@@ -937,14 +940,6 @@ impl<T: Real, const N: usize> Planner<T, N> {
     }
 }
 
-/// The upper end of a duration search: a duration known long enough (with its surplus
-/// distance), or a guess to double until one is.
-#[derive(Clone, Copy, Debug)]
-enum Bracket<T> {
-    Known(T, T),
-    Guess(T),
-}
-
 /// A move in the terms of its line: the distance `d` along `u`, the speeds along (`v0`,
 /// `v1`) and across (`q0`, `q1`) it at the start and goal, the across axis's capacity and
 /// top speed, the start heading, the turn and the start's turn rate.
@@ -964,39 +959,28 @@ struct Motion<T> {
 impl<T: Real, const N: usize> Planner<T, N> {
     /// The least duration of `shape` for `m`: the feasible distances in a time form an
     /// interval from the slowest profile's (the mirrored fastest) to the fastest's; the least
-    /// time whose interval holds `d`. With `bound` (the best time another template found),
-    /// `None` as soon as one evaluation shows this shape cannot beat it; the search then
-    /// runs inside `(0, bound]`, so a losing template costs one evaluation.
-    fn solve(&self, shape: &Shape<T>, m: &Motion<T>, bound: Option<T>) -> Option<T> {
+    /// time whose interval holds `d`.
+    fn solve(&self, shape: &Shape<T>, m: &Motion<T>) -> Option<T> {
         let cap = shape.phases.first()?.capacity;
         if !cap.is_finite() || cap <= T::zero() {
             return None;
         }
-        let surplus = |sign: T, t: T| self.reach(shape, m, sign, t).map(|x| x - m.d * sign);
-        let above = match bound {
-            Some(b) => match surplus(T::one(), b) {
-                Some(v) if v >= T::zero() => Bracket::Known(b, v),
-                _ => return None,
-            },
-            None => {
-                let two: T = nalgebra::convert(2.0);
-                let turn = if self.rotation_capacity > T::zero() {
-                    two * real::sqrt(m.delta.abs() / self.rotation_capacity)
-                } else {
-                    T::zero()
-                };
-                Bracket::Guess(two * real::sqrt(m.d.abs() / cap) + (m.v0.abs() + m.v1.abs()) / cap + turn)
-            }
+        let two: T = nalgebra::convert(2.0);
+        let turn = if self.rotation_capacity > T::zero() {
+            two * real::sqrt(m.delta.abs() / self.rotation_capacity)
+        } else {
+            T::zero()
         };
-        let fast = self.least_duration(shape, m, T::one(), T::zero(), above)?;
-        // The slowest profile must reach back to d too; most moves' does at `fast` already.
-        match surplus(-T::one(), fast) {
-            Some(v) if v >= T::zero() => Some(fast),
-            _ => {
-                let slow = self.least_duration(shape, m, -T::one(), fast, Bracket::Guess(fast))?;
-                Some(real::max(fast, slow))
-            }
+        let guess = two * real::sqrt(m.d.abs() / cap) + (m.v0.abs() + m.v1.abs()) / cap + turn;
+        let fast = self.least_duration(shape, m, T::one(), guess)?;
+        // Most moves' slowest profile reaches back to the goal at the fastest's time already;
+        // that time is then the answer (the slowest profile's own search may land on a later
+        // crossing: its distance is not monotone in the duration).
+        if self.reach(shape, m, -T::one(), fast).is_some_and(|x| x + m.d >= T::zero()) {
+            return Some(fast);
         }
+        let slow = self.least_duration(shape, m, -T::one(), guess)?;
+        Some(real::max(fast, slow))
     }
 
     /// The distance a pass's profile covers.
@@ -1182,6 +1166,23 @@ fn trapezoid<T: Real, const S: usize>(a: T, top: T, distance: T, start: T) -> Pr
     let mut p = Profile::start(start, zero);
     let _ = p.push_until(a, rise) && p.push_until(zero, time - rise) && p.push_until(-a, time);
     p
+}
+
+/// The distance the fastest profile from `v0` to `v1` (accelerating and braking at `a`,
+/// at most `top`; `v0 <= top`, `|v1| <= top`) covers in `duration` s: accelerate, cruise,
+/// decelerate; `None` when the duration cannot change the speed from `v0` to `v1`.
+fn trapezoid_reach<T: Real>(a: T, top: T, v0: T, v1: T, duration: T) -> Option<T> {
+    let two: T = nalgebra::convert(2.0);
+    if duration < (v1 - v0).abs() / a {
+        return None;
+    }
+    let ends = v0 * v0 + v1 * v1;
+    let peak = (v0 + v1 + a * duration) / two;
+    if peak <= top {
+        return Some((two * peak * peak - ends) / (two * a));
+    }
+    let cruise = duration - (two * top - v0 - v1) / a;
+    Some((two * top * top - ends) / (two * a) + top * cruise)
 }
 
 /// Appends a phase (at most five).

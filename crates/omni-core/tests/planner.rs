@@ -342,3 +342,64 @@ fn the_single_limit_baseline_uses_the_weakest_direction() {
         Err(omni_core::planner::PlanError::Moving)
     );
 }
+
+/// 4,000 random moves along the line (start -4 to 4 m/s, goal -1 to 3 m/s, 0 to 10 m, 24
+/// directions): where the closed form plans, it is never slower than the general search
+/// (an across speed of 1e-7 m/s sends the move there) and its trajectory keeps to the model
+/// checked independently: the acceleration along the line within the LP's capacity, every
+/// wheel within the speed limit through `D` (unless the start was already beyond it, then
+/// no faster than the start), landing on the goal at its speed.
+#[test]
+fn random_straight_moves_keep_to_the_model() {
+    let (robot, planner) = planner(0.1, 0.05);
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let mut uniform = |lo: f64, hi: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut closed_count, mut worst_gain) = (0, 0.0f64);
+    for k in 0..4000 {
+        let deg = (k % 24) as f64 * 15.0;
+        let (s, c) = deg.to_radians().sin_cos();
+        let (v0, v1, d) = (uniform(-4.0, 4.0), uniform(-1.0, 3.0), uniform(0.0, 10.0));
+        let start = State { vx: v0 * c, vy: v0 * s, ..State::at_rest(Pose::default()) };
+        let goal = State { vx: v1 * c, vy: v1 * s, ..State::at_rest(Pose { x: d * c, y: d * s, heading: 0.0 }) };
+        let nudged = State { vx: start.vx - 1e-7 * s, vy: start.vy + 1e-7 * c, ..start };
+        let (Ok(closed), general) = (planner.plan(&start, &goal), planner.plan(&nudged, &goal)) else { continue };
+        if let Ok(g) = general {
+            assert!(
+                closed.duration() <= g.duration() * (1.0 + 1e-5) + 1e-9,
+                "#{k}: {} vs {}",
+                closed.duration(),
+                g.duration()
+            );
+            worst_gain = worst_gain.max(1.0 - closed.duration() / g.duration());
+        }
+        closed_count += 1;
+        let e = Acceleration::new(c, s, 0.0);
+        let cap = TRACTION * 0.9 / least_peak(&robot, &robot.acceleration_for(&e, &Twist::zero()));
+        let start_speed = wheel_speeds(&robot, &Twist::new(v0 * c, v0 * s, 0.0)).abs().max();
+        let limit = (MAX_WHEEL_SPEED * 0.95).max(start_speed);
+        let n = 400;
+        for j in 0..=n {
+            let r = closed.sample(closed.duration() * j as f64 / n as f64);
+            let along = r.ax * c + r.ay * s;
+            assert!(along.abs() <= cap * (1.0 + 1e-6) + 1e-9, "#{k} at {j}: {along} m/s^2 against {cap}");
+            let speeds = wheel_speeds(&robot, &Twist::new(r.state.vx, r.state.vy, 0.0)).abs().max();
+            assert!(
+                speeds <= limit * (1.0 + 1e-9) + 1e-9,
+                "#{k} ({v0} -> {v1} m/s over {d} m) at {j}: {speeds} m/s against {limit}"
+            );
+        }
+        let end = closed.sample(closed.duration()).state;
+        assert!((end.pose.x - goal.pose.x).hypot(end.pose.y - goal.pose.y) < 1e-6, "#{k}: lands off");
+        assert!((end.vx - goal.vx).hypot(end.vy - goal.vy) < 1e-6, "#{k}: arrives at the wrong speed");
+    }
+    println!(
+        "{closed_count} of 4000 planned; the closed form up to {:.2} % sooner than the search",
+        100.0 * worst_gain
+    );
+    assert!(closed_count > 3000);
+}
