@@ -31,6 +31,7 @@ pub mod run;
 pub mod samples;
 pub mod scenario;
 pub mod sensors;
+pub mod sequence;
 pub mod summary;
 pub mod tables;
 pub mod wiring;
