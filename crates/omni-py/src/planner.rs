@@ -400,6 +400,15 @@ impl PyPlanner {
         )
     }
 
+    /// Value equality: built from the same scenario with the same margins.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| {
+            let o = o.get();
+            let bits = |p: &Self| (p.margin.to_bits(), p.speed_margin.to_bits());
+            o.scenario == self.scenario && bits(o) == bits(self)
+        })
+    }
+
     /// Immutable: a copy is the planner itself.
     fn __copy__(slf: PyRef<'_, Self>) -> PyRef<'_, Self> {
         slf
@@ -518,6 +527,14 @@ impl PyTrajectory {
             short(y),
             short(h)
         )
+    }
+
+    /// Value equality: the same plan (every segment of every profile) of the same kind.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| {
+            let o = o.get();
+            o.inner == self.inner && o.template == self.template
+        })
     }
 
     /// Immutable: a copy is the trajectory itself.

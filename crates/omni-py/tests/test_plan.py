@@ -85,16 +85,20 @@ def reach(planner: omnidrive.Planner, u: np.ndarray, duration: float, intervals:
     return float(-res.fun)
 
 
-@pytest.mark.parametrize("scenario", PRESETS)
-def test_straight_plans_take_the_oracles_least_time(scenario: str | None) -> None:
+@pytest.mark.parametrize(("scenario", "margin"), [(p, 0.1) for p in PRESETS] + [(None, 0.0)])
+def test_straight_plans_take_the_oracles_least_time(scenario: str | None, margin: float) -> None:
     """24 directions at 0.2, 1, 3 and 6 m (the issue's three, and one long enough to cruise
     at the top speed) on each preset: the LP's longest move in the planned time reaches the
     distance (to 2e-3, the grid's loss at the profile's kinks: the plan is never faster than
     the model allows), and in 0.2 % less time it falls short (the plan is within 0.2 % of
     the least time; the issue asks for 5 %). Where the plan cruises, the oracle does slightly
     better by moving across the line at the top speed and back while it accelerates (six
-    wheels at 45 deg over 6 m: 0.14 % farther in the planned time)."""
-    planner = omnidrive.Planner(scenario)
+    wheels at 45 deg over 6 m: 0.14 % farther in the planned time). With the default
+    margins, and on the default robot without them (the comparison's bound, docs/MOTION.md).
+    The oracle takes the planner's force box and rim-speed limit as given (``force_limits``,
+    ``wheel_speed_limit``): the box's derivation from the motors and the grip is the
+    envelope's, checked against microlp in ``crates/omni-core/tests/envelope.rs``."""
+    planner = omnidrive.Planner(scenario, margin=margin, speed_margin=margin / 2)
     shortfall, excess = 0.0, 0.0
     for deg in range(0, 360, 15):
         u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
@@ -105,7 +109,7 @@ def test_straight_plans_take_the_oracles_least_time(scenario: str | None) -> Non
             shortfall, excess = max(shortfall, 1.0 - at / d), max(excess, at / d - 1.0)
             assert at >= d * (1 - 2e-3), f"{deg} deg, {d} m: {t.duration} s is faster than the model allows"
             assert sooner < d, f"{deg} deg, {d} m: the model allows {d} m in {t.duration * (1 - 2e-3)} s"
-    print(f"{scenario}: reach at the planned time, worst shortfall {shortfall:.1e}, worst excess {excess:.1e}")
+    print(f"{scenario}, margin {margin}: reach at the planned time, worst shortfall {shortfall:.1e}, worst excess {excess:.1e}")
 
 
 def test_the_default_robots_planned_times() -> None:
@@ -232,7 +236,9 @@ def test_pickles_and_the_plan_function() -> None:
     planner = omnidrive.Planner("six_wheels", margin=0.2)
     t = planner.plan((0, 0, 0), (1, 2, 1.0), start_twist=(0.5, 0.1, 0.0))
     again = pickle.loads(pickle.dumps(t))
-    assert again.duration == t.duration and again.template == t.template
+    assert again == t and again.duration == t.duration and again.template == t.template
+    assert t != planner.plan((0, 0, 0), (1, 2, 1.0)) and t != "a plan"
+    assert pickle.loads(pickle.dumps(planner)) == planner and planner != omnidrive.Planner("six_wheels")
     assert pickle.loads(pickle.dumps(planner)).force_limits.tolist() == planner.force_limits.tolist()
     assert omnidrive.plan(planner, (0, 0, 0), (1, 2, 1.0), start_twist=(0.5, 0.1, 0.0)).duration == t.duration
     assert omnidrive.plan("six_wheels", (0, 0, 0), (1, 0, 0), margin=0.2).duration == planner.plan((0, 0, 0), (1, 0, 0)).duration
