@@ -162,6 +162,22 @@ fn template_name_of(t: Template) -> &'static str {
 }
 
 impl PyPlanner {
+    /// The single-limit plan from pose `start` to pose `goal`, both at rest.
+    fn single_limit_of(slf: &Bound<'_, Self>, start: [f64; 3], goal: [f64; 3]) -> Result<PyTrajectory> {
+        let inner = slf
+            .get()
+            .inner
+            .single_limit(&state(start, None), &state(goal, None))
+            .map_err(|e| Error::Plan(e.to_string()))?;
+        Ok(PyTrajectory {
+            inner,
+            template: None,
+            planner: slf.clone().unbind(),
+            start: (start, [0.0; 3]),
+            goal: (goal, [0.0; 3]),
+        })
+    }
+
     /// One plan; `row` names the batch row in errors.
     fn plan_one(
         slf: &Bound<'_, Self>,
@@ -334,18 +350,7 @@ impl PyPlanner {
             let py = slf.py();
             let s = pose(py, Some(start), None)?.unwrap_or([0.0; 3]);
             let g = pose(py, Some(goal), None)?.unwrap_or([0.0; 3]);
-            let inner = slf
-                .get()
-                .inner
-                .single_limit(&state(s, None), &state(g, None))
-                .map_err(|e| Error::Plan(e.to_string()))?;
-            Ok(PyTrajectory {
-                inner,
-                template: None,
-                planner: slf.clone().unbind(),
-                start: (s, [0.0; 3]),
-                goal: (g, [0.0; 3]),
-            })
+            Self::single_limit_of(slf, s, g)
         })?)
     }
 
@@ -566,18 +571,7 @@ pub fn _restore_trajectory(
 ) -> PyResult<PyTrajectory> {
     Ok(guard(|| {
         if single_limit {
-            let inner = planner
-                .get()
-                .inner
-                .single_limit(&state(start, None), &state(goal, None))
-                .map_err(|e| Error::Plan(e.to_string()))?;
-            return Ok(PyTrajectory {
-                inner,
-                template: None,
-                planner: planner.clone().unbind(),
-                start: (start, [0.0; 3]),
-                goal: (goal, [0.0; 3]),
-            });
+            return PyPlanner::single_limit_of(planner, start, goal);
         }
         PyPlanner::plan_one(planner, (start, Some(start_twist)), (goal, Some(goal_twist)), None)
     })?)

@@ -5,6 +5,7 @@ the package, a MissingDependencyError naming it and omnidrive's extra."""
 
 from __future__ import annotations
 
+import json
 import math
 import pickle
 import sys
@@ -70,7 +71,8 @@ def expected_rows(results: list[od.SimResult], keys: list[str]) -> list[dict[str
             for part in key.split("."):
                 node = node[int(part)] if isinstance(node, list) else node[part]
             row[key] = node
-        row.update(r.summary)
+        # Lists and tables (the per-waypoint outcomes) become their JSON text, as documented.
+        row.update({k: json.dumps(v) if isinstance(v, (list, dict)) else v for k, v in r.summary.items()})
         rows.append(row)
     return rows
 
