@@ -52,6 +52,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<planner::PyTrajectory>()?;
     m.add_function(wrap_pyfunction!(planner::_restore_planner, m)?)?;
     m.add_function(wrap_pyfunction!(planner::_restore_trajectory, m)?)?;
+    m.add_function(wrap_pyfunction!(planner::_restore_sequence, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_scenario_layout_of, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_restore_pose_estimator, m)?)?;
     m.add_function(wrap_pyfunction!(estimation::_calibrate, m)?)?;

@@ -12,13 +12,14 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use omni_core::Pose;
 use omni_core::planner::{PlanError, Planner, Reference, State, Template, Trajectory};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 
 use crate::angles::{Kind, Turn, angle, pose};
 use crate::arrays::{batch, scalars, short};
 use crate::dispatch::for_wheels;
 use crate::errors::{Error, Reduce, Result, guard};
 use crate::sim::parse_json;
+use omni_sim::sequence::{Sequence, Waypoint};
 
 /// What the binding needs of `Planner<f64, N>`, for any `N`.
 trait DynPlanner: Send + Sync {
@@ -34,6 +35,7 @@ trait DynPlanner: Send + Sync {
     fn capacity(&self, direction: f64) -> f64;
     fn single_limit(&self, start: &State<f64>, goal: &State<f64>) -> std::result::Result<Trajectory<f64>, PlanError>;
     fn weakest(&self) -> (f64, f64);
+    fn plan_sequence(&self, start: &State<f64>, waypoints: &[Waypoint]) -> std::result::Result<Sequence, PlanError>;
 }
 
 impl<const N: usize> DynPlanner for Planner<f64, N> {
@@ -65,6 +67,9 @@ impl<const N: usize> DynPlanner for Planner<f64, N> {
     }
     fn weakest(&self) -> (f64, f64) {
         Planner::weakest(self)
+    }
+    fn plan_sequence(&self, start: &State<f64>, waypoints: &[Waypoint]) -> std::result::Result<Sequence, PlanError> {
+        omni_sim::sequence::plan_sequence(self, start, waypoints)
     }
 }
 
@@ -143,6 +148,14 @@ fn rows(obj: Option<&Bound<'_, PyAny>>, width: usize, name: &str) -> Result<Opti
     Ok(Some((out, b.single)))
 }
 
+/// A shape error of a pose argument, prefixed with the argument's name.
+fn named(name: &'static str) -> impl Fn(Error) -> Error {
+    move |e| match e {
+        Error::Shape(m) => Error::Shape(format!("{name}: {m}")),
+        e => e,
+    }
+}
+
 fn template_name(t: Option<Template>) -> &'static str {
     match t {
         None => "single_limit",
@@ -170,10 +183,37 @@ impl PyPlanner {
             .single_limit(&state(start, None), &state(goal, None))
             .map_err(|e| Error::Plan(e.to_string()))?;
         Ok(PyTrajectory {
-            inner,
+            inner: Plan::One(Box::new(inner)),
+            waypoints: None,
             template: None,
             planner: slf.clone().unbind(),
             start: (start, [0.0; 3]),
+            goal: (goal, [0.0; 3]),
+        })
+    }
+
+    /// The sequence from `start` (pose, body twist) through `waypoints` (pose, stop).
+    fn sequence_of(
+        slf: &Bound<'_, Self>,
+        start: ([f64; 3], [f64; 3]),
+        waypoints: Vec<([f64; 3], bool)>,
+    ) -> Result<PyTrajectory> {
+        let list: Vec<Waypoint> = waypoints
+            .iter()
+            .map(|([x, y, heading], stop)| Waypoint { pose: Pose { x: *x, y: *y, heading: *heading }, stop: *stop })
+            .collect();
+        let sequence = slf
+            .get()
+            .inner
+            .plan_sequence(&state(start.0, Some(start.1)), &list)
+            .map_err(|e| Error::Plan(e.to_string()))?;
+        let goal = waypoints.last().map_or([0.0; 3], |(p, _)| *p);
+        Ok(PyTrajectory {
+            inner: Plan::Sequence(sequence),
+            waypoints: Some(waypoints),
+            template: None,
+            planner: slf.clone().unbind(),
+            start,
             goal: (goal, [0.0; 3]),
         })
     }
@@ -197,7 +237,8 @@ impl PyPlanner {
         let (s, g) = (state(start, start_twist), state(goal, goal_twist));
         match slf.get().inner.plan_with(&s, &g) {
             Ok((inner, template)) => Ok(PyTrajectory {
-                inner,
+                inner: Plan::One(Box::new(inner)),
+                waypoints: None,
                 template: Some(template),
                 planner: slf.clone().unbind(),
                 start: (start, start_twist.unwrap_or([0.0; 3])),
@@ -317,12 +358,6 @@ impl PyPlanner {
                     None => Ok(None),
                 }
             };
-            fn named(name: &'static str) -> impl Fn(Error) -> Error {
-                move |e| match e {
-                    Error::Shape(m) => Error::Shape(format!("{name}: {m}")),
-                    e => e,
-                }
-            }
             let py = slf.py();
             let s = pose(py, Some(start), start_heading_deg).map_err(named("start"))?.unwrap_or([0.0; 3]);
             let g = pose(py, Some(goal), goal_heading_deg).map_err(named("goal"))?.unwrap_or([0.0; 3]);
@@ -351,6 +386,45 @@ impl PyPlanner {
             let s = pose(py, Some(start), None)?.unwrap_or([0.0; 3]);
             let g = pose(py, Some(goal), None)?.unwrap_or([0.0; 3]);
             Self::single_limit_of(slf, s, g)
+        })?)
+    }
+
+    /// One trajectory from `start` `(x, y, heading)` through `waypoints` `(k, 3)` (world
+    /// poses), stopping at those whose `stops` flag is True (None: none) and at the last, and
+    /// passing the others along the bisector of their legs at the speeds that make the whole
+    /// quickest (`omni_sim::sequence`); `start_twist` body-frame. Template "sequence";
+    /// `pass_speeds` gives the speeds chosen.
+    #[pyo3(signature = (start, waypoints, *, stops = None, start_twist = None))]
+    fn plan_waypoints(
+        slf: &Bound<'_, Self>,
+        start: &Bound<'_, PyAny>,
+        waypoints: &Bound<'_, PyAny>,
+        stops: Option<&Bound<'_, PyAny>>,
+        start_twist: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyTrajectory> {
+        Ok(guard(|| {
+            let py = slf.py();
+            let s = pose(py, Some(start), None).map_err(named("start"))?.unwrap_or([0.0; 3]);
+            let (poses, _) = rows(Some(waypoints), 3, "waypoints")?.unwrap_or_default();
+            if poses.is_empty() {
+                return Err(Error::Shape("waypoints: give at least one pose (x, y, heading)".into()));
+            }
+            crate::angles::warn_if_degrees(
+                py,
+                &poses.iter().map(|p| p[2]).collect::<Vec<_>>(),
+                "heading",
+                Kind::Periodic,
+            )?;
+            let flags = match stops.filter(|o| !o.is_none()) {
+                Some(m) => crate::arrays::mask(m, poses.len(), "stops", Error::Shape)?,
+                None => vec![false; poses.len()],
+            };
+            let twist = match rows(start_twist, 3, "start_twist")? {
+                Some((r, true)) => r.first().copied(),
+                Some(_) => return Err(Error::Shape("start_twist: expected one twist (vx, vy, omega)".into())),
+                None => None,
+            };
+            Self::sequence_of(slf, (s, twist.unwrap_or([0.0; 3])), poses.into_iter().zip(flags).collect())
         })?)
     }
 
@@ -429,10 +503,35 @@ impl PyPlanner {
     }
 }
 
+/// One plan, or a waypoint sequence's legs.
+#[derive(Clone, Debug, PartialEq)]
+enum Plan {
+    One(Box<Trajectory<f64>>),
+    Sequence(Sequence),
+}
+
+impl Plan {
+    fn duration(&self) -> f64 {
+        match self {
+            Plan::One(t) => t.duration(),
+            Plan::Sequence(s) => s.duration(),
+        }
+    }
+
+    fn sample(&self, t: f64) -> Reference<f64> {
+        match self {
+            Plan::One(p) => p.sample(t),
+            Plan::Sequence(s) => s.sample(t),
+        }
+    }
+}
+
 /// A planned trajectory: its duration and the reference at any time.
 #[pyclass(name = "Trajectory", module = "omnidrive", frozen)]
 pub struct PyTrajectory {
-    inner: Trajectory<f64>,
+    inner: Plan,
+    /// A sequence's waypoints (poses and stop flags), for pickling.
+    waypoints: Option<Vec<([f64; 3], bool)>>,
     /// The planner's template; None for a single-limit plan.
     template: Option<Template>,
     planner: Py<PyPlanner>,
@@ -459,6 +558,13 @@ fn numbers(r: &Reference<f64>, body: bool) -> [f64; 9] {
     }
 }
 
+impl PyTrajectory {
+    /// "sequence", "single_limit" or the planner's template.
+    fn kind(&self) -> &'static str {
+        if self.waypoints.is_some() { "sequence" } else { template_name(self.template) }
+    }
+}
+
 #[pymethods]
 impl PyTrajectory {
     /// The time the move takes, s.
@@ -471,7 +577,17 @@ impl PyTrajectory {
     /// "middle" or "cruise"; "single_limit" for `Planner.single_limit`'s plans).
     #[getter]
     fn template(&self) -> &'static str {
-        template_name(self.template)
+        self.kind()
+    }
+
+    /// The speed each waypoint of a sequence is passed at, m/s (0 where it stops; one 0 for
+    /// a single plan's goal).
+    #[getter]
+    fn pass_speeds<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        match &self.inner {
+            Plan::Sequence(s) => PyArray1::from_slice(py, &s.speeds),
+            Plan::One(_) => PyArray1::from_slice(py, &[0.0]),
+        }
     }
 
     /// The start pose `(x, y, heading)`.
@@ -527,7 +643,7 @@ impl PyTrajectory {
         format!(
             "Trajectory(duration={} s, template={:?}, goal=({}, {}, {}))",
             short(self.inner.duration()),
-            template_name(self.template),
+            self.kind(),
             short(x),
             short(y),
             short(h)
@@ -551,10 +667,19 @@ impl PyTrajectory {
         slf
     }
 
-    fn __reduce__<'py>(&self, py: Python<'py>) -> Reduce<'py, TrajectoryArgs> {
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        if let Some(w) = &self.waypoints {
+            let restore = py.import("omnidrive._core")?.getattr("_restore_sequence")?;
+            let poses: Vec<[f64; 3]> = w.iter().map(|(p, _)| *p).collect();
+            let stops: Vec<bool> = w.iter().map(|(_, s)| *s).collect();
+            let args = (self.planner.clone_ref(py), self.start.0, self.start.1, poses, stops).into_pyobject(py)?;
+            return Ok((restore, args));
+        }
         let restore = py.import("omnidrive._core")?.getattr("_restore_trajectory")?;
         let single = self.template.is_none();
-        Ok((restore, (self.planner.clone_ref(py), self.start.0, self.start.1, self.goal.0, self.goal.1, single)))
+        let args: TrajectoryArgs =
+            (self.planner.clone_ref(py), self.start.0, self.start.1, self.goal.0, self.goal.1, single);
+        Ok((restore, args.into_pyobject(py)?))
     }
 }
 
@@ -575,4 +700,16 @@ pub fn _restore_trajectory(
         }
         PyPlanner::plan_one(planner, (start, Some(start_twist)), (goal, Some(goal_twist)), None)
     })?)
+}
+
+/// Rebuilds a pickled waypoint sequence by planning it again.
+#[pyfunction]
+pub fn _restore_sequence(
+    planner: &Bound<'_, PyPlanner>,
+    start: [f64; 3],
+    start_twist: [f64; 3],
+    poses: Vec<[f64; 3]>,
+    stops: Vec<bool>,
+) -> PyResult<PyTrajectory> {
+    Ok(guard(|| PyPlanner::sequence_of(planner, (start, start_twist), poses.into_iter().zip(stops).collect()))?)
 }

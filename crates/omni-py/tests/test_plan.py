@@ -219,6 +219,33 @@ def test_the_single_limit_baseline_is_wpilibs_trapezoid_profile(scenario: str | 
         planner.single_limit((0, 0, 0), (1e7, 0, 0))
 
 
+def test_waypoint_sequences() -> None:
+    """Collinear waypoints passed without stopping take the single plan of the whole line;
+    a swerve passed is quicker than stopped; the sequence is continuous, ends at rest on the
+    last waypoint, pickles and plots; bad input is a typed error."""
+    planner = omnidrive.Planner()
+    whole = planner.plan((0, 0, 0), (2, 0, 0)).duration
+    line = planner.plan_waypoints((0, 0, 0), [[0.5, 0, 0], [1, 0, 0], [1.5, 0, 0], [2, 0, 0]])
+    assert line.template == "sequence" and line.duration == pytest.approx(whole, rel=1e-2) and line.duration >= whole - 1e-9
+    assert line.pass_speeds[:3].min() > 0 and line.pass_speeds[-1] == 0
+    stopped = planner.plan_waypoints((0, 0, 0), [[0.5, 0, 0], [1, 0, 0], [1.5, 0, 0], [2, 0, 0]], stops=[True] * 4)
+    assert stopped.duration > 1.5 * whole and list(stopped.pass_speeds) == [0.0] * 4
+    swerve = planner.plan_waypoints((0, 0, 0), [[1, 0, 0], [2, 0.3, 0], [3, 0.3, 0]])
+    alone = planner.plan_waypoints((0, 0, 0), [[1, 0, 0], [2, 0.3, 0], [3, 0.3, 0]], stops=[True, True, True])
+    assert swerve.duration < 0.7 * alone.duration
+    r = swerve.sample(np.linspace(0, swerve.duration, 2001))
+    dx = np.hypot(np.diff(r["x"]), np.diff(r["y"]))
+    assert dx.max() < 5e-3  # no jump: at most 3.8 m/s x 1.3 ms
+    end = swerve.sample(swerve.duration + 1)
+    assert (end["x"], end["y"]) == pytest.approx((3, 0.3), abs=1e-9) and math.hypot(end["vx"], end["vy"]) < 1e-9
+    again = pickle.loads(pickle.dumps(swerve))
+    assert again == swerve and again.template == "sequence"
+    with pytest.raises(ShapeError, match="waypoints"):
+        planner.plan_waypoints((0, 0, 0), np.zeros((0, 3)))
+    with pytest.raises(ShapeError, match="stops"):
+        planner.plan_waypoints((0, 0, 0), [[1, 0, 0]], stops=[1, 0])
+
+
 def test_headings_in_degrees() -> None:
     """As every angle argument: a ``_deg`` keyword, and a whole number beyond a turn warns."""
     planner = omnidrive.Planner()
