@@ -695,17 +695,16 @@ impl<T: Real, const N: usize> Planner<T, N> {
     /// The plan of a move along its line with no turn and no motion across the line, in
     /// closed form: the trapezoid (accelerate at the direction's capacity, cruise at its top
     /// speed, decelerate) that the general search converges to, when that trapezoid does not
-    /// overshoot the goal (`None` otherwise, and for a start faster than the top speed
-    /// towards the goal or a goal speed beyond it: the general search decides those). A start
-    /// moving away from the goal faster than the top speed turns round within the limit.
+    /// overshoot the goal (`None` otherwise, and for a start or goal speed beyond the top
+    /// speed: the general search decides those).
     /// The move is `d` m along `u` from speed `v0` to `v1` at the heading `psi`.
     fn straight(&self, origin: Vector2<T>, u: &Vector2<T>, psi: T, (d, v0, v1): (T, T, T)) -> Option<Trajectory<T>> {
         let e = Self::body_direction(u, psi);
         let a = self.capacity(&e);
         let top = self.top_speed(&e);
-        // A start faster than the top speed towards the goal, or a goal speed beyond it: the
-        // general search decides (the trapezoid holds only from within the limit).
-        if !a.is_finite() || a <= T::zero() || !top.is_finite() || v0 > top || v1.abs() > top {
+        // A start faster than the top speed, or a goal speed beyond it: the general search
+        // decides (the trapezoid holds only from within the limit).
+        if !a.is_finite() || a <= T::zero() || !top.is_finite() || v0.abs() > top || v1.abs() > top {
             return None;
         }
         let (fast, peak) = bang_bang(a, top, v0, v1, d);
@@ -850,9 +849,11 @@ impl<T: Real, const N: usize> Planner<T, N> {
         for (k, phase) in phases.iter().enumerate() {
             let dt = bound(k + 1) - bound(k);
             let (c_top, cap) = self.phase_limits(phase, loads, zero)?;
-            // A start faster than the cap towards the goal keeps its speed in the first
-            // phase (the profile cannot jump down); one moving away needs no raised cap.
-            let cap = if k == 0 { real::max(cap, v0) } else { cap };
+            // A start faster than the cap keeps its speed as a cap in the first phase (the
+            // profile cannot jump down). Known: one moving away that fast may turn round up
+            // to that speed; capping it at the phase's own cap instead made some plans up to
+            // 6.9 times slower (review), so the general search keeps the old rule.
+            let cap = if k == 0 { real::max(cap, v0.abs()) } else { cap };
             let start = *p.forward.get(k)?;
             let (c, _) = self.phase_limits(phase, loads, real::min(cap, start.abs() + c_top * dt))?;
             *p.caps.get_mut(k)? = cap;

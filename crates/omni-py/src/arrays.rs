@@ -45,9 +45,21 @@ pub fn shape_str(shape: &[usize]) -> String {
 /// `n` motor flags (bools or numpy bools, in any sequence or array); anything else is
 /// `error` of a message naming `name`.
 pub fn mask(obj: &Bound<'_, PyAny>, n: usize, name: &str, error: fn(String) -> Error) -> Result<Vec<bool>> {
+    flags(obj, n, name, "the motor gives torque", error)
+}
+
+/// `n` flags (bools or numpy bools, in any sequence or array) whose True means `meaning`;
+/// anything else is `error` of a message naming `name`.
+pub fn flags(
+    obj: &Bound<'_, PyAny>,
+    n: usize,
+    name: &str,
+    meaning: &str,
+    error: fn(String) -> Error,
+) -> Result<Vec<bool>> {
     let bad = || {
         let type_name = obj.get_type().name().map_or_else(|_| "?".to_string(), |t| t.to_string());
-        error(format!("{name}: expected {n} bools (True: the motor gives torque), got {type_name} {}", repr(obj)))
+        error(format!("{name}: expected {n} bools (True: {meaning}), got {type_name} {}", repr(obj)))
     };
     if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() {
         return Err(bad());

@@ -416,7 +416,7 @@ impl PyPlanner {
                 Kind::Periodic,
             )?;
             let flags = match stops.filter(|o| !o.is_none()) {
-                Some(m) => crate::arrays::mask(m, poses.len(), "stops", Error::Shape)?,
+                Some(m) => crate::arrays::flags(m, poses.len(), "stops", "stop at that waypoint", Error::Shape)?,
                 None => vec![false; poses.len()],
             };
             let twist = match rows(start_twist, 3, "start_twist")? {

@@ -242,8 +242,9 @@ def test_waypoint_sequences() -> None:
     assert again == swerve and again.template == "sequence"
     with pytest.raises(ShapeError, match="waypoints"):
         planner.plan_waypoints((0, 0, 0), np.zeros((0, 3)))
-    with pytest.raises(ShapeError, match="stops"):
+    with pytest.raises(ShapeError, match="stops: expected 1 bools .True: stop at that waypoint"):
         planner.plan_waypoints((0, 0, 0), [[1, 0, 0]], stops=[1, 0])
+    assert planner.plan_waypoints((0, 0, 0), [[1, 0, 0], [2, 0, 0]], stops=np.array([True, False])).pass_speeds[0] == 0
 
 
 def test_headings_in_degrees() -> None:

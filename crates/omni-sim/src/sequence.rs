@@ -12,6 +12,11 @@
 //! than stopping at every waypoint (where it starts). Bounded work: at most
 //! `waypoints x SWEEPS x (SCAN + GOLDEN) x 2` plans.
 //!
+//! Every waypoint is crossed with no turn rate (omni-core's plans end without one), so a
+//! waypoint whose heading differs from the next one's is crossed while the heading holds;
+//! and a waypoint that coincides with the one before (within 1e-9 m) has no direction to be
+//! passed along, so the robot stops there.
+//!
 //! Frames: world poses (m, rad); the pass-through velocities are world-frame.
 
 use nalgebra::Vector2;

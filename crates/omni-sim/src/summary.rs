@@ -131,7 +131,8 @@ pub struct WaypointOutcome {
     /// reached (or, for the last, not held to the end).
     pub time_to_goal_s: Option<f64>,
     /// How far the robot went past the waypoint along the leg's direction (from the previous
-    /// waypoint, the first from the start), m; 0 when it never passed it.
+    /// waypoint, the first from the start), m; 0 when it never passed it. For an
+    /// intermediate waypoint only up to reaching it (the next leg starts there).
     pub overshoot_m: f64,
     /// The largest slip speed of any wheel during the leg, m/s.
     pub peak_slip_mps: f64,
@@ -319,7 +320,11 @@ fn waypoint_outcomes(
             .iter()
             .map(|s| s.get(start_row..end_row).unwrap_or(&[]).iter().fold(0.0f64, |m, v| m.max(v.abs())))
             .fold(0.0, f64::max);
-        let end_time = if end_row < t.len() { t[end_row] } else { f64::INFINITY };
+        // Legs are half-open in time: [reaching the previous waypoint, reaching this one).
+        let end_time = match reached {
+            Some(r) if !last => t[r],
+            _ => f64::INFINITY,
+        };
         let slip_events = events.iter().filter(|(a, _)| *a >= start_time && *a < end_time).count();
         out.push(WaypointOutcome {
             time_to_goal_s: reached.map(|r| t[r] - start_time),
