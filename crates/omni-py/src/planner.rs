@@ -148,6 +148,15 @@ fn rows(obj: Option<&Bound<'_, PyAny>>, width: usize, name: &str) -> Result<Opti
     Ok(Some((out, b.single)))
 }
 
+/// One row of 3 finite numbers (a twist), or None for a missing argument.
+fn one_row(obj: Option<&Bound<'_, PyAny>>, name: &str) -> Result<Option<[f64; 3]>> {
+    match rows(obj, 3, name)? {
+        Some((r, true)) => Ok(r.first().copied()),
+        Some(_) => Err(Error::Shape(format!("{name}: expected one row of 3 numbers (plan_many takes many)"))),
+        None => Ok(None),
+    }
+}
+
 /// A shape error of a pose argument, prefixed with the argument's name.
 fn named(name: &'static str) -> impl Fn(Error) -> Error {
     move |e| match e {
@@ -349,19 +358,10 @@ impl PyPlanner {
         goal_heading_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyTrajectory> {
         Ok(guard(|| {
-            let one = |obj: Option<&Bound<'_, PyAny>>, name: &str| -> Result<Option<[f64; 3]>> {
-                match rows(obj, 3, name)? {
-                    Some((r, true)) => Ok(r.first().copied()),
-                    Some(_) => {
-                        Err(Error::Shape(format!("{name}: expected one row of 3 numbers (plan_many takes many)")))
-                    }
-                    None => Ok(None),
-                }
-            };
             let py = slf.py();
             let s = pose(py, Some(start), start_heading_deg).map_err(named("start"))?.unwrap_or([0.0; 3]);
             let g = pose(py, Some(goal), goal_heading_deg).map_err(named("goal"))?.unwrap_or([0.0; 3]);
-            let (st, gt) = (one(start_twist, "start_twist")?, one(goal_twist, "goal_twist")?);
+            let (st, gt) = (one_row(start_twist, "start_twist")?, one_row(goal_twist, "goal_twist")?);
             Self::plan_one(slf, (s, st), (g, gt), None)
         })?)
     }
@@ -419,12 +419,8 @@ impl PyPlanner {
                 Some(m) => crate::arrays::flags(m, poses.len(), "stops", "stop at that waypoint", Error::Shape)?,
                 None => vec![false; poses.len()],
             };
-            let twist = match rows(start_twist, 3, "start_twist")? {
-                Some((r, true)) => r.first().copied(),
-                Some(_) => return Err(Error::Shape("start_twist: expected one twist (vx, vy, omega)".into())),
-                None => None,
-            };
-            Self::sequence_of(slf, (s, twist.unwrap_or([0.0; 3])), poses.into_iter().zip(flags).collect())
+            let twist = one_row(start_twist, "start_twist")?.unwrap_or([0.0; 3]);
+            Self::sequence_of(slf, (s, twist), poses.into_iter().zip(flags).collect())
         })?)
     }
 
